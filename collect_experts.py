@@ -1,0 +1,892 @@
+"""Train an expert with the true reward and write its demonstrations (FA-OPD, SPEC §3).
+
+    python collect_experts.py --env-id Hopper-v5                  # SAC expert, then demos
+    python collect_experts.py --env-id Hopper-v5 --algo ppo       # plain PPO on the true reward
+    python collect_experts.py --env-id Hopper-v5 --skip-training  # demos from the saved expert
+
+The expert is trained with the environment's true reward (the imitation scripts never see it), evaluated
+deterministically every `eval_every` steps, and the best checkpoint by that evaluation is kept in
+`experts/{env}/expert.pt`. Training resumes from `runs/experts/{env}/resume.pt` after an interruption.
+Demonstrations are deterministic (mean-action) rollouts of the best checkpoint, written as .npz files in the
+format documented in the README ("Demonstration file format") and read by `load_demonstrations` in every
+algorithm script.
+
+The `--algo ppo` branch is the plain PPO that faopd_ppo.py builds on (same Args plumbing, make_env, PPO
+update); `charts/SPS` of the two scripts, run with the same sizes, gives FA-OPD's teacher overhead.
+"""
+
+import json
+import os
+import random
+import shlex
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+import torch.optim as optim
+import tyro
+from torch.distributions.normal import Normal
+from torch.utils.tensorboard import SummaryWriter
+
+
+@dataclass
+class Args:
+    # --- plumbing (shared section: identical in every script) -------------------------------------------
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=True`"""
+    cuda: bool = False
+    """if toggled, cuda will be used when available"""
+    num_threads: int = 1
+    """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
+    track: bool = False
+    """if toggled, this experiment will be tracked with Weights and Biases"""
+    wandb_project_name: str = "fa-opd"
+    """the wandb's project name"""
+    wandb_entity: Optional[str] = None
+    """the entity (team) of wandb's project"""
+    capture_video: bool = False
+    """whether to capture videos of the agent performances (check out `videos` folder); needs moviepy"""
+    save_model: bool = False
+    """whether to save the final model (with its observation normaliser) into the run folder"""
+    env_id: str = "Hopper-v5"
+    """the id of the environment (any continuous-action gymnasium id, or `module:EnvId`)"""
+    env_kwargs: str = "{}"
+    """JSON dict of keyword arguments for `gym.make`"""
+    total_timesteps: int = 1_000_000
+    """total timesteps of the experiments"""
+    eval_every: int = 25_000
+    """evaluate the policy every this many env steps (0: only at the end)"""
+    eval_episodes: int = 10
+    """number of evaluation episodes"""
+    eval_stochastic: bool = False
+    """evaluate with sampled actions instead of the mean action"""
+    # --- algorithm ------------------------------------------------------------------------------------------
+    algo: str = "sac"
+    """expert learner: `sac` (best per CPU hour on locomotion) or `ppo` (the plain PPO of faopd_ppo.py)"""
+    skip_training: bool = False
+    """do not train: write demonstrations from the saved expert `experts/{env}/expert.pt`"""
+    num_demo_episodes: int = 30
+    """number of expert episodes to roll out for the demonstration pool"""
+    demo_min_length: int = 0
+    """discard demonstration episodes shorter than this (0: keep all); locomotion uses the full 1000 steps"""
+    demo_sizes: str = "1"
+    """comma-separated numbers of trajectories for the shipped subsets (besides the whole pool)"""
+    demo_dir: str = "demos"
+    """folder for the demonstration files"""
+    resume: Optional[str] = None
+    """(PPO) resume from this checkpoint.pt (default: the expert run's own checkpoint, if any)"""
+    reward_norm: bool = True
+    """(PPO) divide rewards by the running std of the discounted return (CleanRL's NormalizeReward)"""
+    reward_clip: float = 10.0
+    """(PPO) clip |reward| to this value after normalisation (0: no clip)"""
+    # >>> shared: args-ppo
+    num_envs: int = 32
+    """the number of parallel game environments (reference: 32)"""
+    num_steps: int = 128
+    """the number of steps to run in each environment per policy rollout (reference: 128 locomotion)"""
+    learning_rate: float = 1e-4
+    """the learning rate of the student optimizer (paper: student_lr 1e-4)"""
+    adam_eps: float = 1e-5
+    """Adam epsilon (reference: 1e-12; CleanRL: 1e-5)"""
+    anneal_lr: bool = True
+    """Toggle learning rate annealing for policy and value networks"""
+    gamma: float = 0.99
+    """the discount factor gamma"""
+    gae_lambda: float = 0.95
+    """the lambda for the general advantage estimation"""
+    num_minibatches: int = 32
+    """the number of mini-batches"""
+    update_epochs: int = 10
+    """the K epochs to update the policy"""
+    norm_adv: bool = True
+    """Toggles advantages normalization"""
+    clip_coef: float = 0.2
+    """the surrogate clipping coefficient"""
+    clip_vloss: bool = True
+    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    ent_coef: float = 0.001
+    """coefficient of the entropy (reference: 0.001)"""
+    vf_coef: float = 0.5
+    """coefficient of the value function"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for the gradient clipping"""
+    target_kl: Optional[float] = None
+    """the target KL divergence threshold"""
+    hidden_size: int = 256
+    """width of the student's actor and critic (2 tanh layers; reference: 256)"""
+    norm_obs: bool = True
+    """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
+    # <<< shared: args-ppo
+    # SAC (Haarnoja et al. 2018, CleanRL defaults)
+    buffer_size: int = 1_000_000
+    """the replay memory buffer size"""
+    gamma: float = 0.99
+    """the discount factor gamma"""
+    tau: float = 0.005
+    """target smoothing coefficient"""
+    batch_size: int = 256
+    """the batch size of sample from the replay memory"""
+    learning_starts: int = 5000
+    """timestep to start learning"""
+    policy_lr: float = 3e-4
+    """the learning rate of the policy network optimizer"""
+    q_lr: float = 1e-3
+    """the learning rate of the Q network optimizer"""
+    policy_frequency: int = 2
+    """the frequency of training policy (delayed)"""
+    alpha: float = 0.2
+    """entropy regularization coefficient (initial value when autotuned)"""
+    autotune: bool = True
+    """automatic tuning of the entropy coefficient"""
+    checkpoint_every: int = 50_000
+    """save a resumable checkpoint every this many steps"""
+
+    # >>> shared: args-derived
+    batch_size: int = 0
+    """the batch size (computed in runtime)"""
+    minibatch_size: int = 0
+    """the mini-batch size (computed in runtime)"""
+    num_iterations: int = 0
+    """the number of iterations (computed in runtime)"""
+    # <<< shared: args-derived
+
+
+# >>> shared: make-env
+def make_env(env_id, env_kwargs, idx, capture_video, run_name):
+    """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
+    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    its finite bounds."""
+
+    def thunk():
+        if capture_video and idx == 0:
+            env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+            env = gym.wrappers.RecordVideo(env, f"videos/{run_name}")
+        else:
+            env = gym.make(env_id, **env_kwargs)
+        if isinstance(env.observation_space, gym.spaces.Dict):
+            env = gym.wrappers.FlattenObservation(env)
+        env = gym.wrappers.RecordEpisodeStatistics(env)
+        return env
+
+    return thunk
+
+
+def make_vector_env(args, num_envs, run_name, capture_video=False):
+    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    the observation returned with it already belongs to the next episode, so no transition spans two."""
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+        envs = gym.vector.SyncVectorEnv(
+            [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
+            autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
+                 f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
+    if not isinstance(envs.single_action_space, gym.spaces.Box):
+        sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
+                 "these scripts need continuous (Box) actions")
+    return envs
+# <<< shared: make-env
+
+
+# >>> shared: demonstrations
+def load_demonstrations(path, obs_dim, act_dim):
+    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+    if not os.path.isfile(path):
+        sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
+                 f"--env-id <env>` or pass --demo-path")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            demo = {k: data[k] for k in data.files}
+        metadata = json.loads(str(demo.get("metadata", "{}")))
+    except Exception as e:  # zip, pickle or JSON errors all mean the same thing to the user
+        sys.exit(f"error: demonstration file {path!r} is malformed ({type(e).__name__}: {e}); re-create it with "
+                 "collect_experts.py")
+    missing = [k for k in ("observations", "actions") if k not in demo]
+    if missing:
+        sys.exit(f"error: demonstration file {path!r} lacks {missing}; re-create it with collect_experts.py")
+    obs, act = demo["observations"], demo["actions"]
+    if obs.ndim != 2 or act.ndim != 2 or len(obs) != len(act) or len(obs) == 0:
+        sys.exit(f"error: demonstration file {path!r} has observations {obs.shape} and actions {act.shape}; "
+                 "expected (N, obs_dim) and (N, act_dim) with the same N > 0")
+    if obs.shape[1] != obs_dim or act.shape[1] != act_dim:
+        sys.exit(f"error: demonstrations {path!r} have obs/action dims {obs.shape[1]}/{act.shape[1]} but the env "
+                 f"has {obs_dim}/{act_dim}; pass the demo file made for this --env-id (metadata says "
+                 f"{metadata.get('env_id', 'unknown')})")
+    if not (np.isfinite(obs).all() and np.isfinite(act).all()):
+        sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    return demo, metadata
+# <<< shared: demonstrations
+
+
+# >>> shared: ppo-agent
+def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
+    torch.nn.init.orthogonal_(layer.weight, std)
+    torch.nn.init.constant_(layer.bias, bias_const)
+    return layer
+
+
+class RunningMeanStd(nn.Module):
+    """Running observation mean/var (parallel Welford); a module so the statistics save with the model."""
+
+    def __init__(self, shape, epsilon=1e-4, clip=10.0):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(epsilon, dtype=torch.float64))
+        self.clip = clip
+
+    def update(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        batch_mean, batch_var, batch_count = x.mean(0), x.var(0, unbiased=False), x.shape[0]
+        delta, tot = batch_mean - self.mean, self.count + batch_count
+        self.mean += delta * batch_count / tot
+        m2 = self.var * self.count + batch_var * batch_count + delta**2 * self.count * batch_count / tot
+        self.var.copy_(m2 / tot)
+        self.count.copy_(tot)
+
+    def forward(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -self.clip, self.clip).float()
+
+
+class Agent(nn.Module):
+    """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std initialised to 0."""
+
+    def __init__(self, obs_dim, act_dim, hidden, norm_obs=True):
+        super().__init__()
+        self.obs_rms = RunningMeanStd(obs_dim)
+        self.norm_obs = norm_obs
+        self.critic = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, 1), std=1.0),
+        )
+        self.actor_mean = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, act_dim), std=0.01),
+        )
+        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+
+    def normalize(self, raw_obs):
+        """Raw observations → the student's (and the teacher's) input; never updates the statistics."""
+        return self.obs_rms(raw_obs) if self.norm_obs else torch.as_tensor(raw_obs, dtype=torch.float32)
+
+    def get_value(self, x):
+        return self.critic(x)
+
+    def get_action_and_value(self, x, action=None):
+        action_mean = self.actor_mean(x)
+        action_std = torch.exp(self.actor_logstd.expand_as(action_mean))
+        probs = Normal(action_mean, action_std)
+        if action is None:
+            action = probs.sample()
+        return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
+
+
+def evaluate(agent, args, num_episodes, seed, stochastic=False):
+    """Run `num_episodes` fresh episodes, one per env of a separate vector env, without touching the
+    observation statistics; return per-episode returns and success flags."""
+    envs = make_vector_env(args, num_episodes, "eval")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    obs, _ = envs.reset(seed=seed)
+    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    running = np.ones(num_episodes, dtype=bool)
+    while running.any():
+        with torch.no_grad():
+            x = agent.normalize(obs)
+            action = agent.get_action_and_value(x)[0] if stochastic else agent.actor_mean(x)
+        obs, reward, term, trunc, infos = envs.step(np.clip(action.numpy(), low, high))
+        returns += reward * running
+        for key in ("success", "is_success"):
+            if key in infos:
+                successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
+            if "final_info" in infos and key in infos["final_info"]:
+                successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
+        running &= ~(term | trunc)
+    envs.close()
+    return returns, successes
+
+
+def save_model(path, agent, args):
+    """The student with its observation normaliser (`obs_rms.*` in the state dict) and its sizes."""
+    torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features,
+                "act_dim": agent.actor_logstd.shape[1], "args": vars(args)}, path)
+
+
+def load_model(path, args):
+    ck = torch.load(path, weights_only=False, map_location="cpu")
+    agent = Agent(ck["obs_dim"], ck["act_dim"], ck["args"]["hidden_size"], ck["args"]["norm_obs"])
+    agent.load_state_dict(ck["agent"])
+    return agent
+# <<< shared: ppo-agent
+
+
+LOG_STD_MAX = 2
+LOG_STD_MIN = -5
+
+
+class SoftQNetwork(nn.Module):
+    def __init__(self, obs_dim, act_dim):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(obs_dim + act_dim, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(),
+                                 nn.Linear(256, 1))
+
+    def forward(self, x, a):
+        return self.net(torch.cat([x, a], 1))
+
+
+class SACActor(nn.Module):
+    def __init__(self, obs_dim, action_space):
+        super().__init__()
+        act_dim = int(np.prod(action_space.shape))
+        self.trunk = nn.Sequential(nn.Linear(obs_dim, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU())
+        self.fc_mean = nn.Linear(256, act_dim)
+        self.fc_logstd = nn.Linear(256, act_dim)
+        self.register_buffer("action_scale", torch.tensor((action_space.high - action_space.low) / 2.0,
+                                                          dtype=torch.float32))
+        self.register_buffer("action_bias", torch.tensor((action_space.high + action_space.low) / 2.0,
+                                                         dtype=torch.float32))
+
+    def forward(self, x):
+        h = self.trunk(x)
+        mean = self.fc_mean(h)
+        log_std = torch.tanh(self.fc_logstd(h))
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (log_std + 1)
+        return mean, log_std
+
+    def get_action(self, x):
+        mean, log_std = self(x)
+        normal = Normal(mean, log_std.exp())
+        x_t = normal.rsample()
+        y_t = torch.tanh(x_t)
+        action = y_t * self.action_scale + self.action_bias
+        log_prob = normal.log_prob(x_t) - torch.log(self.action_scale * (1 - y_t.pow(2)) + 1e-6)
+        return action, log_prob.sum(1, keepdim=True), torch.tanh(mean) * self.action_scale + self.action_bias
+
+
+def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=None):
+    """Run `num_episodes` episodes with `act_fn(obs) -> action` (at most `max_steps` steps each, the last
+    marked truncated); return a list of per-episode dicts of arrays."""
+    env = make_env(env_id, env_kwargs, 0, False, "")()
+    episodes = []
+    for ep in range(num_episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        rec = {k: [] for k in ("observations", "actions", "next_observations", "rewards", "terminations",
+                               "truncations", "successes")}
+        done = False
+        while not done:
+            # The action the env executes (clipped to its bounds) is the one the expert demonstrates (SPEC §6).
+            action = np.clip(act_fn(obs), env.action_space.low, env.action_space.high)
+            next_obs, reward, term, trunc, info = env.step(action)
+            rec["observations"].append(obs)
+            rec["actions"].append(action)
+            rec["next_observations"].append(next_obs)
+            rec["rewards"].append(reward)
+            rec["terminations"].append(term)
+            rec["truncations"].append(trunc)
+            rec["successes"].append(float(info.get("success", info.get("is_success", 0.0))))
+            if max_steps is not None and len(rec["rewards"]) >= max_steps and not term:
+                trunc = rec["truncations"][-1] = True
+            obs, done = next_obs, term or trunc
+        episodes.append({k: np.asarray(v) for k, v in rec.items()})
+    env.close()
+    return episodes
+
+
+def write_demonstrations(path, episodes, metadata):
+    """Write episodes to one .npz (float32 arrays, flat over steps; README: 'Demonstration file format')."""
+    cat = lambda k, dt: np.concatenate([e[k] for e in episodes]).astype(dt)
+    starts = np.concatenate([np.arange(len(e["rewards"])) == 0 for e in episodes])
+    returns = [float(e["rewards"].sum()) for e in episodes]
+    meta = dict(metadata, num_trajectories=len(episodes), num_transitions=int(starts.size),
+                returns=returns, mean_return=float(np.mean(returns)),
+                success_rate=float(np.mean([e["successes"].max() for e in episodes])))
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    np.savez_compressed(path, observations=cat("observations", np.float32), actions=cat("actions", np.float32),
+                        next_observations=cat("next_observations", np.float32),
+                        rewards=cat("rewards", np.float32), terminations=cat("terminations", bool),
+                        truncations=cat("truncations", bool), episode_starts=starts,
+                        metadata=np.array(json.dumps(meta)))
+    return meta
+
+
+def train_sac(args, envs, writer, run_dir, expert_path):
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
+    actor = SACActor(obs_dim, envs.single_action_space)
+    qf1, qf2 = SoftQNetwork(obs_dim, act_dim), SoftQNetwork(obs_dim, act_dim)
+    qf1_target, qf2_target = SoftQNetwork(obs_dim, act_dim), SoftQNetwork(obs_dim, act_dim)
+    qf1_target.load_state_dict(qf1.state_dict())
+    qf2_target.load_state_dict(qf2.state_dict())
+    q_optimizer = torch.optim.Adam(list(qf1.parameters()) + list(qf2.parameters()), lr=args.q_lr)
+    actor_optimizer = torch.optim.Adam(actor.parameters(), lr=args.policy_lr)
+    target_entropy = -float(act_dim)
+    log_alpha = torch.tensor([float(np.log(args.alpha))], requires_grad=True)
+    a_optimizer = torch.optim.Adam([log_alpha], lr=args.q_lr)
+    alpha = log_alpha.exp().item()
+
+    n = min(args.buffer_size, args.total_timesteps)
+    buf = dict(obs=np.zeros((n, obs_dim), np.float32), next_obs=np.zeros((n, obs_dim), np.float32),
+               actions=np.zeros((n, act_dim), np.float32), rewards=np.zeros(n, np.float32),
+               terms=np.zeros(n, np.float32))
+    start_step, best_eval, buf_pos, buf_full = 0, -np.inf, 0, False
+    resume_path = os.path.join(run_dir, "resume.pt")
+    if os.path.exists(resume_path):
+        ck = torch.load(resume_path, weights_only=False)
+        for m, k in ((actor, "actor"), (qf1, "qf1"), (qf2, "qf2"), (qf1_target, "qf1_target"),
+                     (qf2_target, "qf2_target"), (q_optimizer, "q_opt"), (actor_optimizer, "actor_opt"),
+                     (a_optimizer, "a_opt")):
+            m.load_state_dict(ck[k])
+        with torch.no_grad():
+            log_alpha.copy_(ck["log_alpha"])
+        alpha = log_alpha.exp().item()
+        buf, buf_pos, buf_full = ck["buf"], ck["buf_pos"], ck["buf_full"]
+        n = len(buf["rewards"])
+        start_step, best_eval = ck["global_step"], ck["best_eval"]
+        print(f"resumed from {resume_path} at step {start_step} (best eval {best_eval:.1f})")
+
+    def evaluate():
+        def act(o):
+            with torch.no_grad():
+                return actor.get_action(torch.as_tensor(o, dtype=torch.float32)[None])[2][0].numpy()
+        eps = rollout_episodes(args.env_id, json.loads(args.env_kwargs), act, args.eval_episodes,
+                               seed=10_000 + args.seed)
+        return float(np.mean([e["rewards"].sum() for e in eps]))
+
+    envs.single_action_space.seed(args.seed + start_step)
+    obs, _ = envs.reset(seed=args.seed + start_step)
+    start_time, sps_step = time.time(), start_step
+    for global_step in range(start_step, args.total_timesteps):
+        if global_step < args.learning_starts:
+            actions = np.array([envs.single_action_space.sample() for _ in range(envs.num_envs)])
+        else:
+            with torch.no_grad():
+                actions = actor.get_action(torch.as_tensor(obs, dtype=torch.float32))[0].numpy()
+        next_obs, rewards, terminations, truncations, infos = envs.step(actions)
+        if "episode" in infos:
+            for i in np.nonzero(infos["_episode"])[0]:
+                writer.add_scalar("charts/episodic_return", infos["episode"]["r"][i], global_step)
+                writer.add_scalar("charts/episodic_length", infos["episode"]["l"][i], global_step)
+        # SAME_STEP autoreset: the true last observation of a finished episode is in final_obs.
+        real_next_obs = next_obs.copy()
+        if "final_obs" in infos:
+            for i in np.nonzero(infos["_final_obs"])[0]:
+                real_next_obs[i] = infos["final_obs"][i]
+        i = buf_pos
+        buf["obs"][i], buf["next_obs"][i], buf["actions"][i] = obs[0], real_next_obs[0], actions[0]
+        buf["rewards"][i], buf["terms"][i] = rewards[0], float(terminations[0])  # truncation bootstraps
+        buf_pos = (buf_pos + 1) % n
+        buf_full = buf_full or buf_pos == 0
+        obs = next_obs
+
+        if global_step >= args.learning_starts:
+            idx = np.random.randint(0, n if buf_full else buf_pos, args.batch_size)
+            b = {k: torch.as_tensor(v[idx]) for k, v in buf.items()}
+            with torch.no_grad():
+                next_a, next_logp, _ = actor.get_action(b["next_obs"])
+                min_q_next = torch.min(qf1_target(b["next_obs"], next_a), qf2_target(b["next_obs"], next_a))
+                min_q_next = min_q_next - alpha * next_logp
+                target_q = b["rewards"] + (1 - b["terms"]) * args.gamma * min_q_next.view(-1)
+            qf1_a, qf2_a = qf1(b["obs"], b["actions"]).view(-1), qf2(b["obs"], b["actions"]).view(-1)
+            qf_loss = F.mse_loss(qf1_a, target_q) + F.mse_loss(qf2_a, target_q)
+            q_optimizer.zero_grad()
+            qf_loss.backward()
+            q_optimizer.step()
+            if global_step % args.policy_frequency == 0:
+                for _ in range(args.policy_frequency):  # TD3-style delayed, compensated policy updates
+                    pi, log_pi, _ = actor.get_action(b["obs"])
+                    min_q_pi = torch.min(qf1(b["obs"], pi), qf2(b["obs"], pi))
+                    actor_loss = (alpha * log_pi - min_q_pi).mean()
+                    actor_optimizer.zero_grad()
+                    actor_loss.backward()
+                    actor_optimizer.step()
+                    if args.autotune:
+                        with torch.no_grad():
+                            _, log_pi, _ = actor.get_action(b["obs"])
+                        alpha_loss = (-log_alpha.exp() * (log_pi + target_entropy)).mean()
+                        a_optimizer.zero_grad()
+                        alpha_loss.backward()
+                        a_optimizer.step()
+                        alpha = log_alpha.exp().item()
+            with torch.no_grad():
+                for p, tp in zip(list(qf1.parameters()) + list(qf2.parameters()),
+                                 list(qf1_target.parameters()) + list(qf2_target.parameters())):
+                    tp.data.mul_(1 - args.tau).add_(args.tau * p.data)
+            if global_step % 1000 == 0:
+                sps = int((global_step - sps_step) / (time.time() - start_time))
+                writer.add_scalar("losses/qf_loss", qf_loss.item() / 2.0, global_step)
+                writer.add_scalar("losses/actor_loss", actor_loss.item(), global_step)
+                writer.add_scalar("losses/alpha", alpha, global_step)
+                writer.add_scalar("charts/SPS", sps, global_step)
+
+        step = global_step + 1
+        if (args.eval_every and step % args.eval_every == 0) or step == args.total_timesteps:
+            score = evaluate()
+            writer.add_scalar("eval/return", score, step)
+            sps = int((step - sps_step) / (time.time() - start_time))
+            print(f"step {step}: eval return {score:.1f} (best {max(best_eval, score):.1f}), SPS {sps}", flush=True)
+            if score > best_eval:
+                best_eval = score
+                torch.save({"actor": actor.state_dict(), "algo": "sac", "obs_dim": obs_dim, "act_dim": act_dim,
+                            "eval_return": score, "global_step": step, "env_id": args.env_id,
+                            "env_kwargs": args.env_kwargs}, expert_path)
+        if step % args.checkpoint_every == 0 or step == args.total_timesteps:
+            tmp = resume_path + ".tmp"
+            torch.save({"actor": actor.state_dict(), "qf1": qf1.state_dict(), "qf2": qf2.state_dict(),
+                        "qf1_target": qf1_target.state_dict(), "qf2_target": qf2_target.state_dict(),
+                        "q_opt": q_optimizer.state_dict(), "actor_opt": actor_optimizer.state_dict(),
+                        "a_opt": a_optimizer.state_dict(), "log_alpha": log_alpha.detach(), "buf": buf,
+                        "buf_pos": buf_pos, "buf_full": buf_full, "global_step": step,
+                        "best_eval": best_eval}, tmp)
+            os.replace(tmp, resume_path)  # atomic: an interruption never leaves a half-written checkpoint
+
+
+def train_ppo(args, envs, run_name, expert_path):
+    """Plain PPO on the true reward: faopd_ppo.py without the teacher (same shared sections, same sizes)."""
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
+    action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
+    # >>> shared: logging
+    resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
+    run_name = resume_state["run_name"] if resume_state else \
+        f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    run_dir = os.path.join("runs", run_name)
+    if args.track:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
+                   config=vars(args), name=run_name, monitor_gym=True, save_code=True)
+    writer = SummaryWriter(run_dir)
+    writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
+        f"|{key}|{value}|" for key, value in vars(args).items()))
+    eval_csv = os.path.join(run_dir, "eval.csv")
+    if not os.path.exists(eval_csv):
+        with open(eval_csv, "w") as f:
+            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+    # <<< shared: logging
+
+    agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
+    optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
+    return_rms = RunningMeanStd(())  # running std of the discounted return, for --reward-norm
+    discounted_return = np.zeros(args.num_envs)
+
+    # >>> shared: storage
+    obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
+    raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
+    actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
+    logprobs = torch.zeros((args.num_steps, args.num_envs))
+    rewards = torch.zeros((args.num_steps, args.num_envs))
+    ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
+    truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
+    values = torch.zeros((args.num_steps, args.num_envs))
+    # <<< shared: storage
+
+    global_step, start_iteration = 0, 1
+    if resume_state:
+        agent.load_state_dict(resume_state["agent"])
+        optimizer.load_state_dict(resume_state["optimizer"])
+        return_rms.load_state_dict(resume_state["return_rms"])
+        global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1
+        print(f"resumed {run_name} at step {global_step}")
+
+    def extra_checkpoint_state():
+        return {"return_rms": return_rms.state_dict()}
+
+    # >>> shared: checkpointing
+    def save_checkpoint(iteration):
+        """Everything needed to resume, written atomically (an interruption never leaves half a file)."""
+        state = {"run_name": run_name, "global_step": global_step, "iteration": iteration,
+                 "agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "args": vars(args)}
+        state.update(extra_checkpoint_state())
+        tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
+
+    def stop(message, iteration):
+        """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
+        writer.close()
+        envs.close()
+        checkpoint = os.path.join(run_dir, "checkpoint.pt")
+        sys.exit(f"{message}; the last good checkpoint ({checkpoint}, iteration {iteration - 1}) is kept: "
+                 f"continue with --resume {checkpoint}")
+
+    def on_sigterm(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    if not resume_state:
+        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
+    # <<< shared: checkpointing
+
+    def extra_policy_loss(mb_inds):
+        return 0.0
+
+    # >>> shared: rollout
+    start_time, time_outside_training = time.time(), 0.0
+    steps_at_start, best_eval_score = global_step, -np.inf
+    next_obs_raw, _ = envs.reset(seed=args.seed + global_step)
+    iteration = start_iteration
+    try:
+        for iteration in range(start_iteration, args.num_iterations + 1):
+            if args.anneal_lr:
+                frac = 1.0 - (iteration - 1.0) / args.num_iterations
+                optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+
+            for step in range(0, args.num_steps):
+                global_step += args.num_envs
+                if args.norm_obs:
+                    agent.obs_rms.update(next_obs_raw)
+                raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
+                obs[step] = agent.normalize(next_obs_raw)
+                with torch.no_grad():
+                    action, logprob, _, value = agent.get_action_and_value(obs[step])
+                    values[step] = value.flatten()
+                actions[step], logprobs[step] = action, logprob
+                env_action = np.clip(action.numpy(), action_low, action_high)
+                env_actions[step] = torch.as_tensor(env_action)
+                next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
+                rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
+                ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
+                truncation_bootstrap[step] = 0.0
+                if "final_obs" in infos:
+                    # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
+                    cut = np.nonzero(infos["_final_obs"] & truncations & ~terminations)[0]
+                    if len(cut):
+                        final = np.stack(infos["final_obs"][cut])
+                        with torch.no_grad():
+                            final_value = agent.get_value(agent.normalize(final)).flatten()
+                        truncation_bootstrap[step, cut] = args.gamma * final_value
+                    fi = infos["final_info"]
+                    for i in np.nonzero(fi.get("_episode", []))[0]:
+                        writer.add_scalar("charts/episodic_return", fi["episode"]["r"][i], global_step)
+                        writer.add_scalar("charts/episodic_length", fi["episode"]["l"][i], global_step)
+                    for key in ("success", "is_success"):
+                        for i in np.nonzero(fi.get("_" + key, []))[0]:
+                            writer.add_scalar("charts/success", float(fi[key][i]), global_step)
+            # <<< shared: rollout
+
+            # >>> shared: reward-scaling
+            if args.reward_norm:
+                for step in range(args.num_steps):
+                    discounted_return = discounted_return * args.gamma + rewards[step].numpy()
+                    return_rms.update(discounted_return)
+                    discounted_return *= 1.0 - ends[step].numpy()
+                rewards /= torch.sqrt(return_rms.var.float() + 1e-8)
+            if args.reward_clip > 0:
+                rewards.clamp_(-args.reward_clip, args.reward_clip)
+            # <<< shared: reward-scaling
+
+            # >>> shared: gae
+            with torch.no_grad():
+                next_value = agent.get_value(agent.normalize(next_obs_raw)).reshape(1, -1)
+                advantages = torch.zeros_like(rewards)
+                lastgaelam = 0
+                for t in reversed(range(args.num_steps)):
+                    nextvalues = next_value if t == args.num_steps - 1 else values[t + 1]
+                    nextnonterminal = 1.0 - ends[t]
+                    delta = (rewards[t] + truncation_bootstrap[t] + args.gamma * nextvalues * nextnonterminal
+                             - values[t])
+                    advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+                returns = advantages + values
+
+            b_obs = obs.reshape((-1, obs_dim))
+            b_logprobs = logprobs.reshape(-1)
+            b_actions = actions.reshape((-1, act_dim))
+            b_advantages = advantages.reshape(-1)
+            b_returns = returns.reshape(-1)
+            b_values = values.reshape(-1)
+            # <<< shared: gae
+
+            # >>> shared: ppo-update
+            b_inds = np.arange(args.batch_size)
+            clipfracs = []
+            for epoch in range(args.update_epochs):
+                np.random.shuffle(b_inds)
+                for start in range(0, args.batch_size, args.minibatch_size):
+                    mb_inds = b_inds[start:start + args.minibatch_size]
+                    _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
+                    logratio = newlogprob - b_logprobs[mb_inds]
+                    ratio = logratio.exp()
+                    with torch.no_grad():
+                        old_approx_kl = (-logratio).mean()
+                        approx_kl = ((ratio - 1) - logratio).mean()
+                        clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                    mb_advantages = b_advantages[mb_inds]
+                    if args.norm_adv:
+                        mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+                    pg_loss1 = -mb_advantages * ratio
+                    pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                    pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                    newvalue = newvalue.view(-1)
+                    if args.clip_vloss:
+                        v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
+                        v_clipped = b_values[mb_inds] + torch.clamp(newvalue - b_values[mb_inds],
+                                                                    -args.clip_coef, args.clip_coef)
+                        v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
+                        v_loss = 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
+                    else:
+                        v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+                    entropy_loss = entropy.mean()
+                    loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                    loss = loss + extra_policy_loss(mb_inds)
+                    if not torch.isfinite(loss):
+                        stop(f"error: PPO loss is {loss.item()} at step {global_step}", iteration)
+                    optimizer.zero_grad()
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                    optimizer.step()
+                if args.target_kl is not None and approx_kl > args.target_kl:
+                    break
+
+            y_pred, y_true = b_values.numpy(), b_returns.numpy()
+            var_y = np.var(y_true)
+            explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+            # <<< shared: ppo-update
+
+            # >>> shared: iteration-logging
+            writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+            writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
+            writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
+            writer.add_scalar("losses/entropy", entropy_loss.item(), global_step)
+            writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+            writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+            writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+            writer.add_scalar("losses/explained_variance", explained_var, global_step)
+            sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
+            writer.add_scalar("charts/SPS", sps, global_step)
+
+            last_iteration = iteration == args.num_iterations
+            if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
+                    and not last_iteration):
+                eval_start = time.time()
+                returns_eval, successes_eval = evaluate(agent, args, args.eval_episodes, seed=args.seed + 10_000,
+                                                        stochastic=args.eval_stochastic)
+                writer.add_scalar("eval/return", returns_eval.mean(), global_step)
+                writer.add_scalar("eval/success_rate", successes_eval.mean(), global_step)
+                with open(eval_csv, "a") as f:
+                    f.write(f"{global_step},{returns_eval.mean():.4f},{returns_eval.std():.4f},"
+                            f"{successes_eval.mean():.4f},{len(returns_eval)},{time.time() - start_time:.1f}\n")
+                print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
+                      f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
+                if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
+                    best_eval_score = returns_eval.mean() + successes_eval.mean() * 1e6  # success first
+                    save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
+                time_outside_training += time.time() - eval_start
+            save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
+    except KeyboardInterrupt:
+        stop("interrupted", iteration)
+
+    returns_eval, successes_eval = evaluate(agent, args, args.eval_episodes, seed=args.seed + 10_000,
+                                            stochastic=args.eval_stochastic)
+    writer.add_scalar("eval/return", returns_eval.mean(), global_step)
+    writer.add_scalar("eval/success_rate", successes_eval.mean(), global_step)
+    with open(eval_csv, "a") as f:
+        f.write(f"{global_step},{returns_eval.mean():.4f},{returns_eval.std():.4f},"
+                f"{successes_eval.mean():.4f},{len(returns_eval)},{time.time() - start_time:.1f}\n")
+    final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
+             "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
+             "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
+             "wall_s": time.time() - start_time}
+    with open(os.path.join(run_dir, "final.json"), "w") as f:
+        json.dump(final, f, indent=1)
+    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
+          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}, SPS {sps}")
+    if args.save_model:
+        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
+        save_model(model_path, agent, args)
+        print(f"model saved to {model_path}")
+    envs.close()
+    writer.close()
+    # <<< shared: iteration-logging
+    best_path = os.path.join(run_dir, "best.cleanrl_model")
+    save_model(expert_path, load_model(best_path, args) if os.path.exists(best_path) else agent, args)
+
+
+def load_expert_policy(expert_path, action_space, obs_dim):
+    """The saved expert as `act(raw_obs) -> action` (deterministic: tanh-mean for SAC, mean for PPO)."""
+    ck = torch.load(expert_path, weights_only=False)
+    if "actor" in ck:
+        actor = SACActor(obs_dim, action_space)
+        actor.load_state_dict(ck["actor"])
+        policy = lambda x: actor.get_action(x)[2]
+    else:
+        agent = load_model(expert_path, None)
+        policy = lambda x: agent.actor_mean(agent.normalize(x))
+
+    def act(o):
+        with torch.no_grad():
+            return policy(torch.as_tensor(o, dtype=torch.float32)[None])[0].numpy()
+
+    return act, ck
+
+
+if __name__ == "__main__":
+    args = tyro.cli(Args)
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    env_kwargs = json.loads(args.env_kwargs)
+    run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    safe_env = args.env_id.replace(":", "_").replace("/", "_")
+    run_dir = os.path.join("runs", "experts", f"{safe_env}__{args.algo}__{args.seed}")
+    os.makedirs(os.path.join("experts", safe_env), exist_ok=True)
+    expert_path = os.path.join("experts", safe_env, "expert.pt")
+
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(args.num_threads)
+    if args.algo not in ("sac", "ppo"):
+        sys.exit(f"error: unknown --algo {args.algo!r}; use sac or ppo")
+
+    if not args.skip_training and args.algo == "sac":
+        os.makedirs(run_dir, exist_ok=True)
+        writer = SummaryWriter(run_dir)
+        writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
+            f"|{k}|{v}|" for k, v in vars(args).items()))
+        envs = make_vector_env(args, 1, run_name, args.capture_video)
+        train_sac(args, envs, writer, run_dir, expert_path)
+        envs.close()
+        writer.close()
+    elif not args.skip_training:
+        envs = make_vector_env(args, args.num_envs, run_name, args.capture_video)
+        train_ppo(args, envs, run_name, expert_path)
+
+    if not os.path.exists(expert_path):
+        sys.exit(f"error: no expert at {expert_path}; train one first (drop --skip-training)")
+    probe = make_env(args.env_id, env_kwargs, 0, False, "")()
+    act, ck = load_expert_policy(expert_path, probe.action_space, int(np.prod(probe.observation_space.shape)))
+    probe.close()
+    episodes = rollout_episodes(args.env_id, env_kwargs, act, args.num_demo_episodes, seed=100_000 + args.seed)
+    kept = [e for e in episodes if len(e["rewards"]) >= args.demo_min_length]
+    if not kept:
+        sys.exit(f"error: no expert episode reached --demo-min-length {args.demo_min_length}; train longer")
+    returns = [e["rewards"].sum() for e in kept]
+    print(f"rolled out {len(episodes)} expert episodes, kept {len(kept)}: return {np.mean(returns):.1f} ± "
+          f"{np.std(returns):.1f}")
+    metadata = dict(env_id=args.env_id, env_kwargs=env_kwargs, expert_algo="sac" if "actor" in ck else "ppo",
+                    expert_eval_return=ck.get("eval_return"), expert_train_steps=ck.get("global_step"),
+                    seed=args.seed, command="python " + " ".join(shlex.quote(a) for a in sys.argv),
+                    created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    pool_path = os.path.join(args.demo_dir, f"{safe_env}_pool{len(kept)}.npz")
+    meta = write_demonstrations(pool_path, kept, metadata)
+    print(f"wrote {pool_path}: {meta['num_trajectories']} trajectories, {meta['num_transitions']} transitions")
+    for size in [int(s) for s in args.demo_sizes.split(",") if s]:
+        path = os.path.join(args.demo_dir, f"{safe_env}_{size}traj.npz")
+        meta = write_demonstrations(path, kept[:size], metadata)
+        print(f"wrote {path}: {meta['num_trajectories']} trajectories, mean return {meta['mean_return']:.1f}")

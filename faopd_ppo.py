@@ -1,0 +1,861 @@
+"""FA-OPD: adversarial dual on-policy distillation from a flow-matching teacher, with PPO.
+
+Paper: "FA-OPD" (../shared/paper/fa-opd.tex), Sec. 3 and Appendix G; specification: SPEC.md §1–2, §6.
+
+One conditional flow-matching (FM) teacher v_θ(x_t, t | c) over the joint x = (s_norm, a), c ∈ {1 expert,
+0 agent}, is co-trained with an MLP student π_φ and distils into it through two channels:
+  * reward distillation: D = sigmoid((Dist(x|0) − Dist(x|1)) / τ) is trained with BCE (Eq. disc, D) and PPO
+    maximises r = log D − log(1 − D) = (Dist(x|0) − Dist(x|1)) / τ (Eq. reward_eq);
+  * action distillation: at every student-visited state the c=1 teacher generates a_G by state inpainting
+    and the student's PPO loss gets + β · ‖a_π − a_G‖² (Eq. policy_obj).
+Only the MLP student is deployed.
+
+    python faopd_ppo.py --env-id Hopper-v5 --beta 2
+    python faopd_ppo.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/faopd_ppo.cleanrl_model
+"""
+
+import csv
+import json
+import os
+import random
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+import torch.optim as optim
+import tyro
+from torch.distributions.normal import Normal
+from torch.utils.tensorboard import SummaryWriter
+
+
+# >>> shared: args-plumbing
+@dataclass
+class Args:
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=True`"""
+    cuda: bool = False
+    """if toggled, cuda will be used when available"""
+    num_threads: int = 1
+    """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
+    track: bool = False
+    """if toggled, this experiment will be tracked with Weights and Biases"""
+    wandb_project_name: str = "fa-opd"
+    """the wandb's project name"""
+    wandb_entity: Optional[str] = None
+    """the entity (team) of wandb's project"""
+    capture_video: bool = False
+    """whether to capture videos of the agent performances (check out `videos` folder); needs moviepy"""
+    save_model: bool = False
+    """whether to save the final model (with its observation normaliser) into the run folder"""
+    eval_checkpoint: Optional[str] = None
+    """if set, load this saved model, evaluate it for `eval_episodes` episodes, and exit"""
+    resume: Optional[str] = None
+    """resume an interrupted run from its `checkpoint.pt`"""
+    env_id: str = "Hopper-v5"
+    """the id of the environment (any continuous-action gymnasium id, or `module:EnvId`)"""
+    env_kwargs: str = "{}"
+    """JSON dict of keyword arguments for `gym.make`"""
+    demo_path: Optional[str] = None
+    """expert demonstration file (.npz, README 'Demonstration file format'); default demos/{env}_1traj.npz"""
+    total_timesteps: int = 1_000_000
+    """total timesteps of the experiments"""
+    eval_every: int = 50_000
+    """evaluate the policy every this many env steps (0: only at the end)"""
+    eval_episodes: int = 10
+    """number of evaluation episodes (separate envs, mean action unless --eval-stochastic)"""
+    eval_stochastic: bool = False
+    """evaluate with sampled actions instead of the mean action"""
+    # <<< shared: args-plumbing
+
+    # >>> shared: args-ppo
+    num_envs: int = 32
+    """the number of parallel game environments (reference: 32)"""
+    num_steps: int = 128
+    """the number of steps to run in each environment per policy rollout (reference: 128 locomotion)"""
+    learning_rate: float = 1e-4
+    """the learning rate of the student optimizer (paper: student_lr 1e-4)"""
+    adam_eps: float = 1e-5
+    """Adam epsilon (reference: 1e-12; CleanRL: 1e-5)"""
+    anneal_lr: bool = True
+    """Toggle learning rate annealing for policy and value networks"""
+    gamma: float = 0.99
+    """the discount factor gamma"""
+    gae_lambda: float = 0.95
+    """the lambda for the general advantage estimation"""
+    num_minibatches: int = 32
+    """the number of mini-batches"""
+    update_epochs: int = 10
+    """the K epochs to update the policy"""
+    norm_adv: bool = True
+    """Toggles advantages normalization"""
+    clip_coef: float = 0.2
+    """the surrogate clipping coefficient"""
+    clip_vloss: bool = True
+    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    ent_coef: float = 0.001
+    """coefficient of the entropy (reference: 0.001)"""
+    vf_coef: float = 0.5
+    """coefficient of the value function"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for the gradient clipping"""
+    target_kl: Optional[float] = None
+    """the target KL divergence threshold"""
+    hidden_size: int = 256
+    """width of the student's actor and critic (2 tanh layers; reference: 256)"""
+    norm_obs: bool = True
+    """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
+    # <<< shared: args-ppo
+
+    # --- FA-OPD teacher (paper Table hyp) ---------------------------------------------------------------
+    fm_num_steps: int = 100
+    """K: Euler steps of FM generation (state inpainting for action distillation)"""
+    discrim_depth: int = 4
+    """hidden layers of the teacher's velocity network v_θ"""
+    discrim_num_unit: int = 128
+    """hidden width of v_θ"""
+    teacher_arch: str = "mlp"
+    """`mlp` (paper: depth × width SiLU MLP) or `resnet` (reference: input layer + 3 residual LayerNorm/SiLU
+    blocks; use with --discrim-num-unit 1024 --label-repeat 10 --time-embed-dim 2)"""
+    time_embed_dim: int = 16
+    """size of the sinusoidal embedding of the flow time t (reference: 2)"""
+    label_repeat: int = 1
+    """the one-hot label c is repeated this many times in the input (reference: 10 on locomotion)"""
+    disc_lr: float = 1e-4
+    """learning rate of the teacher (reference: 1e-3 goal tasks, 1e-4 locomotion)"""
+    disc_batch_size: int = 128
+    """teacher minibatch (expert and agent pairs each); one pass over min(expert, agent) per update"""
+    disc_epochs: int = 1
+    """passes of the teacher over min(expert, agent) pairs per teacher update"""
+    reward_update_freq: int = 1
+    """update the teacher every this many PPO iterations (paper: 1)"""
+    expert_loss_rate: float = 1.0
+    """weight of the c=1 flow-matching loss on expert pairs, keeping the generator valid (paper: 1.0)"""
+    agent_loss_rate: float = 0.0
+    """weight of the c=1 flow-matching loss on agent pairs (paper: −1.0, ambiguous and unbounded; README)"""
+    num_samples: int = 100
+    """S: Monte-Carlo samples of (t, x0) for Dist in the reward (paper: 100), stratified in t"""
+    train_num_samples: int = 1
+    """Monte-Carlo samples of Dist in the teacher's training loss (1 is unbiased)"""
+    common_random_numbers: bool = True
+    """use the same (t, x0) draws for Dist(x|0) and Dist(x|1) (variance reduction; off: independent draws)"""
+    temperature: float = 0.1
+    """τ of the discriminator softmax (paper: 0.1)"""
+    noise_scale: float = 0.5
+    """σ of the FM source x0 ~ N(0, σ²I) (paper: 0.5; reference: 1.0)"""
+    dist_reduction: str = "mean"
+    """`mean` over the joint dimensions (reference; the paper's reported Dist ranges) or `sum` (paper's ‖·‖²)"""
+    reward_offset: float = 0.0
+    """constant added to every reward (reference: +20 on Hopper/Walker2d); see README 'survival bias'"""
+    reward_norm: bool = False
+    """divide rewards by the running std of the discounted return (paper: False; reference: True)"""
+    reward_clip: float = 0.0
+    """clip |reward| to this value after offset/normalisation (0: no clip)"""
+    beta: float = 2.0
+    """β: weight of the action-distillation MSE (paper: 2)"""
+    ad_action: str = "sample"
+    """student action in the AD loss: `sample` (paper: a_π ~ π, reparameterised) or `mean` (reference)"""
+    ad_reduction: str = "sum"
+    """`sum` over action dims (paper ‖·‖²) or `mean` (reference 0.5 × MSE: use with --beta 0.5)"""
+    ad_states: str = "student"
+    """`student` (paper: student-visited states, inpainting) or `teacher` (reference: joint samples of c=1)"""
+    ad_teacher_samples: int = 1024
+    """with --ad-states teacher: joint samples per PPO minibatch"""
+    ad_teacher_steps: int = 40
+    """with --ad-states teacher: Euler steps per joint sample"""
+    chunk_size: int = 8192
+    """rows per teacher forward pass (batched, chunked)"""
+    teacher_inference_dtype: str = "auto"
+    """dtype of the teacher's no-grad passes (reward, inpainting): `float32`, `bfloat16`, or `auto` (bfloat16
+    where the CPU has AMX/AVX512-BF16, ≈2× faster here; training is always float32)"""
+
+    # >>> shared: args-derived
+    batch_size: int = 0
+    """the batch size (computed in runtime)"""
+    minibatch_size: int = 0
+    """the mini-batch size (computed in runtime)"""
+    num_iterations: int = 0
+    """the number of iterations (computed in runtime)"""
+    # <<< shared: args-derived
+
+
+# >>> shared: make-env
+def make_env(env_id, env_kwargs, idx, capture_video, run_name):
+    """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
+    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    its finite bounds."""
+
+    def thunk():
+        if capture_video and idx == 0:
+            env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+            env = gym.wrappers.RecordVideo(env, f"videos/{run_name}")
+        else:
+            env = gym.make(env_id, **env_kwargs)
+        if isinstance(env.observation_space, gym.spaces.Dict):
+            env = gym.wrappers.FlattenObservation(env)
+        env = gym.wrappers.RecordEpisodeStatistics(env)
+        return env
+
+    return thunk
+
+
+def make_vector_env(args, num_envs, run_name, capture_video=False):
+    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    the observation returned with it already belongs to the next episode, so no transition spans two."""
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+        envs = gym.vector.SyncVectorEnv(
+            [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
+            autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
+                 f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
+    if not isinstance(envs.single_action_space, gym.spaces.Box):
+        sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
+                 "these scripts need continuous (Box) actions")
+    return envs
+# <<< shared: make-env
+
+
+# >>> shared: demonstrations
+def load_demonstrations(path, obs_dim, act_dim):
+    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+    if not os.path.isfile(path):
+        sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
+                 f"--env-id <env>` or pass --demo-path")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            demo = {k: data[k] for k in data.files}
+        metadata = json.loads(str(demo.get("metadata", "{}")))
+    except Exception as e:  # zip, pickle or JSON errors all mean the same thing to the user
+        sys.exit(f"error: demonstration file {path!r} is malformed ({type(e).__name__}: {e}); re-create it with "
+                 "collect_experts.py")
+    missing = [k for k in ("observations", "actions") if k not in demo]
+    if missing:
+        sys.exit(f"error: demonstration file {path!r} lacks {missing}; re-create it with collect_experts.py")
+    obs, act = demo["observations"], demo["actions"]
+    if obs.ndim != 2 or act.ndim != 2 or len(obs) != len(act) or len(obs) == 0:
+        sys.exit(f"error: demonstration file {path!r} has observations {obs.shape} and actions {act.shape}; "
+                 "expected (N, obs_dim) and (N, act_dim) with the same N > 0")
+    if obs.shape[1] != obs_dim or act.shape[1] != act_dim:
+        sys.exit(f"error: demonstrations {path!r} have obs/action dims {obs.shape[1]}/{act.shape[1]} but the env "
+                 f"has {obs_dim}/{act_dim}; pass the demo file made for this --env-id (metadata says "
+                 f"{metadata.get('env_id', 'unknown')})")
+    if not (np.isfinite(obs).all() and np.isfinite(act).all()):
+        sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    return demo, metadata
+# <<< shared: demonstrations
+
+
+# >>> shared: ppo-agent
+def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
+    torch.nn.init.orthogonal_(layer.weight, std)
+    torch.nn.init.constant_(layer.bias, bias_const)
+    return layer
+
+
+class RunningMeanStd(nn.Module):
+    """Running observation mean/var (parallel Welford); a module so the statistics save with the model."""
+
+    def __init__(self, shape, epsilon=1e-4, clip=10.0):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(epsilon, dtype=torch.float64))
+        self.clip = clip
+
+    def update(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        batch_mean, batch_var, batch_count = x.mean(0), x.var(0, unbiased=False), x.shape[0]
+        delta, tot = batch_mean - self.mean, self.count + batch_count
+        self.mean += delta * batch_count / tot
+        m2 = self.var * self.count + batch_var * batch_count + delta**2 * self.count * batch_count / tot
+        self.var.copy_(m2 / tot)
+        self.count.copy_(tot)
+
+    def forward(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -self.clip, self.clip).float()
+
+
+class Agent(nn.Module):
+    """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std initialised to 0."""
+
+    def __init__(self, obs_dim, act_dim, hidden, norm_obs=True):
+        super().__init__()
+        self.obs_rms = RunningMeanStd(obs_dim)
+        self.norm_obs = norm_obs
+        self.critic = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, 1), std=1.0),
+        )
+        self.actor_mean = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, act_dim), std=0.01),
+        )
+        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+
+    def normalize(self, raw_obs):
+        """Raw observations → the student's (and the teacher's) input; never updates the statistics."""
+        return self.obs_rms(raw_obs) if self.norm_obs else torch.as_tensor(raw_obs, dtype=torch.float32)
+
+    def get_value(self, x):
+        return self.critic(x)
+
+    def get_action_and_value(self, x, action=None):
+        action_mean = self.actor_mean(x)
+        action_std = torch.exp(self.actor_logstd.expand_as(action_mean))
+        probs = Normal(action_mean, action_std)
+        if action is None:
+            action = probs.sample()
+        return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
+
+
+def evaluate(agent, args, num_episodes, seed, stochastic=False):
+    """Run `num_episodes` fresh episodes, one per env of a separate vector env, without touching the
+    observation statistics; return per-episode returns and success flags."""
+    envs = make_vector_env(args, num_episodes, "eval")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    obs, _ = envs.reset(seed=seed)
+    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    running = np.ones(num_episodes, dtype=bool)
+    while running.any():
+        with torch.no_grad():
+            x = agent.normalize(obs)
+            action = agent.get_action_and_value(x)[0] if stochastic else agent.actor_mean(x)
+        obs, reward, term, trunc, infos = envs.step(np.clip(action.numpy(), low, high))
+        returns += reward * running
+        for key in ("success", "is_success"):
+            if key in infos:
+                successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
+            if "final_info" in infos and key in infos["final_info"]:
+                successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
+        running &= ~(term | trunc)
+    envs.close()
+    return returns, successes
+
+
+def save_model(path, agent, args):
+    """The student with its observation normaliser (`obs_rms.*` in the state dict) and its sizes."""
+    torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features,
+                "act_dim": agent.actor_logstd.shape[1], "args": vars(args)}, path)
+
+
+def load_model(path, args):
+    ck = torch.load(path, weights_only=False, map_location="cpu")
+    agent = Agent(ck["obs_dim"], ck["act_dim"], ck["args"]["hidden_size"], ck["args"]["norm_obs"])
+    agent.load_state_dict(ck["agent"])
+    return agent
+# <<< shared: ppo-agent
+
+
+# --- the FA-OPD teacher -------------------------------------------------------------------------------------
+def time_embedding(t, dim):
+    """Sinusoidal features of the flow time t ∈ [0, 1]; dim=2 gives the reference's (sin, cos) code."""
+    half = max(dim // 2, 1)
+    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), half)) if half > 1 else torch.ones(1)
+    angles = t[:, None] * freqs[None] * np.pi
+    return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
+
+
+class Teacher(nn.Module):
+    """Label-conditioned velocity field v_θ(x_t, t | c) over the joint x = (s_norm, a) (paper Eq. dist)."""
+
+    def __init__(self, x_dim, args):
+        super().__init__()
+        self.time_dim, self.label_repeat = args.time_embed_dim, args.label_repeat
+        in_dim = x_dim + 2 * (args.time_embed_dim // 2 if args.time_embed_dim > 1 else 1) + 2 * args.label_repeat
+        width, self.arch = args.discrim_num_unit, args.teacher_arch
+        if self.arch == "mlp":
+            layers, d = [], in_dim
+            for _ in range(args.discrim_depth):
+                layers += [nn.Linear(d, width), nn.SiLU()]
+                d = width
+            self.net = nn.Sequential(*layers, nn.Linear(d, x_dim))
+        elif self.arch == "resnet":
+            self.inp = nn.Linear(in_dim, width)
+            self.blocks = nn.ModuleList(nn.Sequential(nn.LayerNorm(width), nn.SiLU(), nn.Linear(width, width))
+                                        for _ in range(3))
+            self.out = nn.Sequential(nn.LayerNorm(width), nn.SiLU(), nn.Linear(width, x_dim))
+        else:
+            raise ValueError(f"unknown --teacher-arch {self.arch!r}; use mlp or resnet")
+
+    def forward(self, x_t, t, c):
+        """x_t: (B, x_dim); t: (B,); c: (B,) in {0, 1}."""
+        label = F.one_hot(c.long(), 2).float().repeat(1, self.label_repeat)
+        h = torch.cat([x_t, time_embedding(t, self.time_dim), label], dim=1)
+        if self.arch == "mlp":
+            return self.net(h)
+        h = self.inp(h)
+        for block in self.blocks:
+            h = h + block(h)
+        return self.out(h)
+
+
+def flow_matching_error(teacher, x1, t, x0, c, reduction):
+    """Per-row ‖v_θ(x_t, t | c) − (x1 − x0)‖² on the straight (OT) path x_t = (1 − t)·x0 + t·x1."""
+    x_t = (1 - t[:, None]) * x0 + t[:, None] * x1
+    err = (teacher(x_t, t, c) - (x1 - x0)).pow(2)
+    return err.sum(1) if reduction == "sum" else err.mean(1)
+
+
+def estimate_dist(teacher, x1, num_samples, noise_scale, reduction, common_random_numbers=True, stratified=True):
+    """Monte-Carlo Dist_θ(x | c) for both labels (paper Eq. dist, Appendix G): mean over S draws of
+    (t, x0), t stratified as t_i = (i + U_i) / S, all S samples of all rows in one batched pass.
+    Returns (dist0, dist1), each of shape (B,). Differentiable (the teacher's loss uses it with S = 1)."""
+    B, dim = x1.shape
+    S = num_samples
+    rows = x1.repeat_interleave(S, dim=0)                                   # (B·S, dim), row b repeated S times
+    n_draws = 1 if common_random_numbers else 2
+    dists = []
+    for label in (0, 1):
+        if label == 0 or n_draws == 2:
+            u = torch.rand(B, S)
+            t = ((torch.arange(S)[None] + u) / S if stratified else u).reshape(-1)
+            x0 = noise_scale * torch.randn_like(rows)
+        c = torch.full((B * S,), label)
+        dists.append(flow_matching_error(teacher, rows, t, x0, c, reduction).view(B, S).mean(1))
+    return dists[0], dists[1]
+
+
+def inference_autocast(args):
+    """Autocast context for the teacher's no-grad passes (see --teacher-inference-dtype)."""
+    use_bf16 = args.teacher_inference_dtype == "bfloat16" or (
+        args.teacher_inference_dtype == "auto" and torch.cpu._is_avx512_bf16_supported())
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16)
+
+
+@torch.no_grad()
+def estimate_dist_chunked(teacher, x1, args):
+    """estimate_dist over a large batch, in chunks of ~chunk_size teacher rows (the rollout's reward)."""
+    rows_per_chunk = max(1, args.chunk_size // args.num_samples)
+    with inference_autocast(args):
+        parts = [estimate_dist(teacher, x1[i:i + rows_per_chunk], args.num_samples, args.noise_scale,
+                               args.dist_reduction, args.common_random_numbers)
+                 for i in range(0, len(x1), rows_per_chunk)]
+    return torch.cat([p[0] for p in parts]).float(), torch.cat([p[1] for p in parts]).float()
+
+
+def discriminator_logit(dist0, dist1, temperature):
+    """logit of D = exp(−Dist1/τ) / (exp(−Dist1/τ) + exp(−Dist0/τ)) (paper Eq. D); also the reward
+    r = log D − log(1 − D) = (Dist0 − Dist1) / τ (Eq. reward_eq)."""
+    return (dist0 - dist1) / temperature
+
+
+@torch.no_grad()
+def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_dim=None, chunk_size=8192):
+    """Sample the c=1 teacher with K Euler steps. With `states` (B, s_dim): conditional sampling by state
+    inpainting — after each step the state coordinates are overwritten by the path value (1 − t)·x0_s + t·s,
+    so the result's state part equals `states` exactly; returns the (B, x_dim) joint samples."""
+    if states is not None:
+        num_samples = len(states)
+    out = []
+    for i in range(0, num_samples, chunk_size):
+        n = min(chunk_size, num_samples - i)
+        x0 = noise_scale * torch.randn(n, x_dim)
+        x, c = x0.clone(), torch.ones(n)
+        s = states[i:i + n] if states is not None else None
+        k = s.shape[1] if s is not None else 0
+        for step in range(num_steps):
+            t = torch.full((n,), step / num_steps)
+            x = x + teacher(x, t, c) / num_steps
+            if s is not None:
+                t_next = (step + 1) / num_steps
+                x[:, :k] = (1 - t_next) * x0[:, :k] + t_next * s
+        out.append(x)
+    return torch.cat(out)
+
+
+def teacher_loss(teacher, x_expert, x_agent, args):
+    """BCE of D (expert → 1, agent → 0, paper Eq. disc) plus the c=1 flow-matching loss on expert pairs
+    (expert_loss_rate) and, if set, on agent pairs (agent_loss_rate). With S = 1 the c=1 error of a pair *is*
+    its flow-matching loss, so the BCE's forward pass supplies both."""
+    d0_e, d1_e = estimate_dist(teacher, x_expert, args.train_num_samples, args.noise_scale, args.dist_reduction,
+                               args.common_random_numbers)
+    d0_a, d1_a = estimate_dist(teacher, x_agent, args.train_num_samples, args.noise_scale, args.dist_reduction,
+                               args.common_random_numbers)
+    logit_e = discriminator_logit(d0_e, d1_e, args.temperature)
+    logit_a = discriminator_logit(d0_a, d1_a, args.temperature)
+    bce = (F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))
+           + F.binary_cross_entropy_with_logits(logit_a, torch.zeros_like(logit_a)))
+    loss = bce + args.expert_loss_rate * d1_e.mean() + args.agent_loss_rate * d1_a.mean()
+    stats = {"bce": bce.item(), "fm_expert": d1_e.mean().item(), "D_expert": torch.sigmoid(logit_e).mean().item(),
+             "D_agent": torch.sigmoid(logit_a).mean().item()}
+    return loss, stats
+
+
+def check_args(args):
+    choices = {"teacher_arch": ("mlp", "resnet"), "dist_reduction": ("mean", "sum"),
+               "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"), "ad_states": ("student", "teacher"),
+               "teacher_inference_dtype": ("auto", "float32", "bfloat16")}
+    for name, allowed in choices.items():
+        if getattr(args, name) not in allowed:
+            sys.exit(f"error: --{name.replace('_', '-')} {getattr(args, name)!r} is not one of {allowed}")
+    if args.temperature <= 0 or args.noise_scale <= 0 or args.num_samples < 1 or args.fm_num_steps < 1:
+        sys.exit("error: --temperature and --noise-scale must be > 0, --num-samples and --fm-num-steps >= 1")
+
+
+if __name__ == "__main__":
+    # >>> shared: setup
+    args = tyro.cli(Args)
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(args.num_threads)
+    if args.capture_video:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering
+    safe_env = args.env_id.replace(":", "_").replace("/", "_")
+
+    if args.eval_checkpoint:
+        agent = load_model(args.eval_checkpoint, args)
+        returns, successes = evaluate(agent, args, args.eval_episodes, seed=args.seed + 10_000,
+                                      stochastic=args.eval_stochastic)
+        print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
+              f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
+        sys.exit(0)
+
+    envs = make_vector_env(args, args.num_envs, "train")
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
+    action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
+    # <<< shared: setup
+    check_args(args)
+    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}_1traj.npz")
+    demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
+    expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
+    expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
+    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
+
+    # >>> shared: logging
+    resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
+    run_name = resume_state["run_name"] if resume_state else \
+        f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    run_dir = os.path.join("runs", run_name)
+    if args.track:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
+                   config=vars(args), name=run_name, monitor_gym=True, save_code=True)
+    writer = SummaryWriter(run_dir)
+    writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
+        f"|{key}|{value}|" for key, value in vars(args).items()))
+    eval_csv = os.path.join(run_dir, "eval.csv")
+    if not os.path.exists(eval_csv):
+        with open(eval_csv, "w") as f:
+            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+    # <<< shared: logging
+
+    agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
+    optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
+    teacher = Teacher(obs_dim + act_dim, args)
+    teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr)
+    return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
+    discounted_return = np.zeros(args.num_envs)
+
+    # >>> shared: storage
+    obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
+    raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
+    actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
+    logprobs = torch.zeros((args.num_steps, args.num_envs))
+    rewards = torch.zeros((args.num_steps, args.num_envs))
+    ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
+    truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
+    values = torch.zeros((args.num_steps, args.num_envs))
+    # <<< shared: storage
+
+    global_step, start_iteration = 0, 1
+    if resume_state:
+        agent.load_state_dict(resume_state["agent"])
+        optimizer.load_state_dict(resume_state["optimizer"])
+        teacher.load_state_dict(resume_state["teacher"])
+        teacher_optimizer.load_state_dict(resume_state["teacher_optimizer"])
+        return_rms.load_state_dict(resume_state["return_rms"])
+        global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1
+        print(f"resumed {run_name} at step {global_step}")
+
+    def extra_checkpoint_state():
+        return {"teacher": teacher.state_dict(), "teacher_optimizer": teacher_optimizer.state_dict(),
+                "return_rms": return_rms.state_dict()}
+
+    # >>> shared: checkpointing
+    def save_checkpoint(iteration):
+        """Everything needed to resume, written atomically (an interruption never leaves half a file)."""
+        state = {"run_name": run_name, "global_step": global_step, "iteration": iteration,
+                 "agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "args": vars(args)}
+        state.update(extra_checkpoint_state())
+        tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
+
+    def stop(message, iteration):
+        """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
+        writer.close()
+        envs.close()
+        checkpoint = os.path.join(run_dir, "checkpoint.pt")
+        sys.exit(f"{message}; the last good checkpoint ({checkpoint}, iteration {iteration - 1}) is kept: "
+                 f"continue with --resume {checkpoint}")
+
+    def on_sigterm(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    if not resume_state:
+        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
+    # <<< shared: checkpointing
+
+    def extra_policy_loss(mb_inds):
+        """β · ‖a_π − a_G‖² (paper Eq. policy_obj), a_G detached; a_π reparameterised (∂ reaches mean and std)."""
+        if args.beta == 0:
+            return 0.0
+        if args.ad_states == "student":
+            states, targets = b_obs[mb_inds], ad_targets[mb_inds]
+        else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
+            with inference_autocast(args):
+                joint = generate(teacher, args.ad_teacher_steps, args.noise_scale,
+                                 num_samples=args.ad_teacher_samples, x_dim=obs_dim + act_dim,
+                                 chunk_size=args.chunk_size).float()
+            states, targets = joint[:, :obs_dim].clamp(-agent.obs_rms.clip, agent.obs_rms.clip), joint[:, obs_dim:]
+        mean = agent.actor_mean(states)
+        student_action = mean if args.ad_action == "mean" else \
+            mean + agent.actor_logstd.exp() * torch.randn_like(mean)
+        err = (student_action - targets).pow(2)
+        ad_loss = err.sum(1).mean() if args.ad_reduction == "sum" else err.mean()
+        ad_losses.append(ad_loss.item())
+        return args.beta * ad_loss
+
+    ad_losses = []
+    # >>> shared: rollout
+    start_time, time_outside_training = time.time(), 0.0
+    steps_at_start, best_eval_score = global_step, -np.inf
+    next_obs_raw, _ = envs.reset(seed=args.seed + global_step)
+    iteration = start_iteration
+    try:
+        for iteration in range(start_iteration, args.num_iterations + 1):
+            if args.anneal_lr:
+                frac = 1.0 - (iteration - 1.0) / args.num_iterations
+                optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+
+            for step in range(0, args.num_steps):
+                global_step += args.num_envs
+                if args.norm_obs:
+                    agent.obs_rms.update(next_obs_raw)
+                raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
+                obs[step] = agent.normalize(next_obs_raw)
+                with torch.no_grad():
+                    action, logprob, _, value = agent.get_action_and_value(obs[step])
+                    values[step] = value.flatten()
+                actions[step], logprobs[step] = action, logprob
+                env_action = np.clip(action.numpy(), action_low, action_high)
+                env_actions[step] = torch.as_tensor(env_action)
+                next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
+                rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
+                ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
+                truncation_bootstrap[step] = 0.0
+                if "final_obs" in infos:
+                    # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
+                    cut = np.nonzero(infos["_final_obs"] & truncations & ~terminations)[0]
+                    if len(cut):
+                        final = np.stack(infos["final_obs"][cut])
+                        with torch.no_grad():
+                            final_value = agent.get_value(agent.normalize(final)).flatten()
+                        truncation_bootstrap[step, cut] = args.gamma * final_value
+                    fi = infos["final_info"]
+                    for i in np.nonzero(fi.get("_episode", []))[0]:
+                        writer.add_scalar("charts/episodic_return", fi["episode"]["r"][i], global_step)
+                        writer.add_scalar("charts/episodic_length", fi["episode"]["l"][i], global_step)
+                    for key in ("success", "is_success"):
+                        for i in np.nonzero(fi.get("_" + key, []))[0]:
+                            writer.add_scalar("charts/success", float(fi[key][i]), global_step)
+            # <<< shared: rollout
+
+            # --- FA-OPD teacher: update, then the rollout's reward and action targets --------------------
+            teacher_start = time.time()
+            b_raw_obs = raw_obs.reshape(-1, obs_dim)
+            states_norm = agent.normalize(b_raw_obs)
+            x_agent = torch.cat([states_norm, env_actions.reshape(-1, act_dim)], 1)
+            if (iteration - 1) % args.reward_update_freq == 0:
+                # Expert states go through the student's normaliser, without updating it (SPEC §6).
+                x_expert = torch.cat([agent.normalize(expert_obs), expert_actions], 1)
+                n_pairs = min(len(x_expert), len(x_agent))
+                n_batches = max(1, n_pairs // args.disc_batch_size)
+                for _ in range(args.disc_epochs):
+                    perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent))
+                    for j in range(n_batches):
+                        sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
+                        t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent[perm_a[sl]], args)
+                        if not torch.isfinite(t_loss):
+                            stop(f"error: teacher loss is {t_loss.item()} at step {global_step}", iteration)
+                        teacher_optimizer.zero_grad()
+                        t_loss.backward()
+                        teacher_optimizer.step()
+                for key, value in t_stats.items():
+                    writer.add_scalar(f"teacher/{key}", value, global_step)
+                writer.add_scalar("teacher/loss", t_loss.item(), global_step)
+            # Reward of the whole rollout with the teacher as it is after its update (SPEC §6).
+            dist0, dist1 = estimate_dist_chunked(teacher, x_agent, args)
+            learned_reward = discriminator_logit(dist0, dist1, args.temperature) + args.reward_offset
+            writer.add_scalar("teacher/Dist0", dist0.mean().item(), global_step)
+            writer.add_scalar("teacher/Dist1", dist1.mean().item(), global_step)
+            writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
+            writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
+            rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
+            # >>> shared: reward-scaling
+            if args.reward_norm:
+                for step in range(args.num_steps):
+                    discounted_return = discounted_return * args.gamma + rewards[step].numpy()
+                    return_rms.update(discounted_return)
+                    discounted_return *= 1.0 - ends[step].numpy()
+                rewards /= torch.sqrt(return_rms.var.float() + 1e-8)
+            if args.reward_clip > 0:
+                rewards.clamp_(-args.reward_clip, args.reward_clip)
+            # <<< shared: reward-scaling
+            # Action-distillation targets a_G ~ G_θ(· | s, c=1), once per rollout, by state inpainting.
+            if args.beta > 0 and args.ad_states == "student":
+                with inference_autocast(args):
+                    ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=states_norm,
+                                          x_dim=obs_dim + act_dim, chunk_size=args.chunk_size)[:, obs_dim:].float()
+            writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
+
+            # >>> shared: gae
+            with torch.no_grad():
+                next_value = agent.get_value(agent.normalize(next_obs_raw)).reshape(1, -1)
+                advantages = torch.zeros_like(rewards)
+                lastgaelam = 0
+                for t in reversed(range(args.num_steps)):
+                    nextvalues = next_value if t == args.num_steps - 1 else values[t + 1]
+                    nextnonterminal = 1.0 - ends[t]
+                    delta = (rewards[t] + truncation_bootstrap[t] + args.gamma * nextvalues * nextnonterminal
+                             - values[t])
+                    advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+                returns = advantages + values
+
+            b_obs = obs.reshape((-1, obs_dim))
+            b_logprobs = logprobs.reshape(-1)
+            b_actions = actions.reshape((-1, act_dim))
+            b_advantages = advantages.reshape(-1)
+            b_returns = returns.reshape(-1)
+            b_values = values.reshape(-1)
+            # <<< shared: gae
+
+            # >>> shared: ppo-update
+            b_inds = np.arange(args.batch_size)
+            clipfracs = []
+            for epoch in range(args.update_epochs):
+                np.random.shuffle(b_inds)
+                for start in range(0, args.batch_size, args.minibatch_size):
+                    mb_inds = b_inds[start:start + args.minibatch_size]
+                    _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
+                    logratio = newlogprob - b_logprobs[mb_inds]
+                    ratio = logratio.exp()
+                    with torch.no_grad():
+                        old_approx_kl = (-logratio).mean()
+                        approx_kl = ((ratio - 1) - logratio).mean()
+                        clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                    mb_advantages = b_advantages[mb_inds]
+                    if args.norm_adv:
+                        mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+                    pg_loss1 = -mb_advantages * ratio
+                    pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                    pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                    newvalue = newvalue.view(-1)
+                    if args.clip_vloss:
+                        v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
+                        v_clipped = b_values[mb_inds] + torch.clamp(newvalue - b_values[mb_inds],
+                                                                    -args.clip_coef, args.clip_coef)
+                        v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
+                        v_loss = 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
+                    else:
+                        v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+                    entropy_loss = entropy.mean()
+                    loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                    loss = loss + extra_policy_loss(mb_inds)
+                    if not torch.isfinite(loss):
+                        stop(f"error: PPO loss is {loss.item()} at step {global_step}", iteration)
+                    optimizer.zero_grad()
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                    optimizer.step()
+                if args.target_kl is not None and approx_kl > args.target_kl:
+                    break
+
+            y_pred, y_true = b_values.numpy(), b_returns.numpy()
+            var_y = np.var(y_true)
+            explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+            # <<< shared: ppo-update
+
+            if ad_losses:
+                writer.add_scalar("losses/action_distillation", np.mean(ad_losses), global_step)
+                ad_losses.clear()
+
+            # >>> shared: iteration-logging
+            writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+            writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
+            writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
+            writer.add_scalar("losses/entropy", entropy_loss.item(), global_step)
+            writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+            writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+            writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+            writer.add_scalar("losses/explained_variance", explained_var, global_step)
+            sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
+            writer.add_scalar("charts/SPS", sps, global_step)
+
+            last_iteration = iteration == args.num_iterations
+            if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
+                    and not last_iteration):
+                eval_start = time.time()
+                returns_eval, successes_eval = evaluate(agent, args, args.eval_episodes, seed=args.seed + 10_000,
+                                                        stochastic=args.eval_stochastic)
+                writer.add_scalar("eval/return", returns_eval.mean(), global_step)
+                writer.add_scalar("eval/success_rate", successes_eval.mean(), global_step)
+                with open(eval_csv, "a") as f:
+                    f.write(f"{global_step},{returns_eval.mean():.4f},{returns_eval.std():.4f},"
+                            f"{successes_eval.mean():.4f},{len(returns_eval)},{time.time() - start_time:.1f}\n")
+                print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
+                      f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
+                if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
+                    best_eval_score = returns_eval.mean() + successes_eval.mean() * 1e6  # success first
+                    save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
+                time_outside_training += time.time() - eval_start
+            save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
+    except KeyboardInterrupt:
+        stop("interrupted", iteration)
+
+    returns_eval, successes_eval = evaluate(agent, args, args.eval_episodes, seed=args.seed + 10_000,
+                                            stochastic=args.eval_stochastic)
+    writer.add_scalar("eval/return", returns_eval.mean(), global_step)
+    writer.add_scalar("eval/success_rate", successes_eval.mean(), global_step)
+    with open(eval_csv, "a") as f:
+        f.write(f"{global_step},{returns_eval.mean():.4f},{returns_eval.std():.4f},"
+                f"{successes_eval.mean():.4f},{len(returns_eval)},{time.time() - start_time:.1f}\n")
+    final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
+             "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
+             "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
+             "wall_s": time.time() - start_time}
+    with open(os.path.join(run_dir, "final.json"), "w") as f:
+        json.dump(final, f, indent=1)
+    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
+          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}, SPS {sps}")
+    if args.save_model:
+        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
+        save_model(model_path, agent, args)
+        print(f"model saved to {model_path}")
+    envs.close()
+    writer.close()
+    # <<< shared: iteration-logging

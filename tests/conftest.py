@@ -1,0 +1,52 @@
+"""Shared helpers: run a top-level script in a subprocess, and make small demonstration files."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+torch.set_num_threads(1)  # small networks: one thread is fastest, and CI has two cores
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+# Tiny sizes that exercise every code path of a PPO-family script in a few seconds.
+TINY = ["--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2", "--update-epochs", "1",
+        "--eval-episodes", "2", "--num-threads", "1"]
+
+
+def run_script(script, *args, cwd, timeout=300):
+    """Run `python <script> args...` from `cwd` (so runs/ lands there); return the CompletedProcess."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    return subprocess.run([sys.executable, os.path.join(ROOT, script), *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def write_random_demos(path, env_id, num_episodes=2, seed=0, max_steps=200):
+    """A demonstration file in the shipped format, from a random policy (only its shapes matter here)."""
+    import collect_experts as ce
+
+    env = ce.make_env(env_id, {}, 0, False, "")()
+    rng = np.random.default_rng(seed)
+    low, high = env.action_space.low, env.action_space.high
+    env.close()
+    episodes = ce.rollout_episodes(env_id, {}, lambda o: rng.uniform(low, high), num_episodes, seed,
+                                   max_steps=max_steps)
+    return ce.write_demonstrations(path, episodes, {"env_id": env_id, "env_kwargs": {}, "seed": seed,
+                                                    "command": "tests/conftest.py"})
+
+
+def last_line(text):
+    lines = [l for l in text.strip().splitlines() if l.strip()]
+    return lines[-1] if lines else ""
+
+
+@pytest.fixture(scope="session")
+def hopper_demo(tmp_path_factory):
+    path = str(tmp_path_factory.mktemp("demos") / "hopper_random.npz")
+    write_random_demos(path, "Hopper-v5", num_episodes=3)
+    return path

@@ -1,0 +1,168 @@
+"""The math of faopd_ppo.py: Dist estimator, D, the reward identity, inpainting, a two-mode teacher."""
+
+import numpy as np
+import pytest
+import torch
+
+import faopd_ppo as fa
+
+
+def small_args(**overrides):
+    base = dict(discrim_depth=3, discrim_num_unit=64, noise_scale=0.5, temperature=0.1, num_samples=100,
+                teacher_inference_dtype="float32")
+    base.update(overrides)
+    return fa.Args(**base)
+
+
+def brute_force_dist(teacher, x1, label, noise_scale, reduction, n_t=400, n_x0=400, seed=123):
+    """E_{t,x0} ‖v(x_t, t | c) − (x1 − x0)‖² by a midpoint grid in t and many x0 draws (independent RNG)."""
+    gen = torch.Generator().manual_seed(seed)
+    t = ((torch.arange(n_t) + 0.5) / n_t).repeat_interleave(n_x0)
+    out = []
+    with torch.no_grad():
+        for row in x1:
+            x0 = noise_scale * torch.randn(n_t * n_x0, x1.shape[1], generator=gen)
+            rows = row.expand(n_t * n_x0, -1)
+            c = torch.full((len(rows),), label)
+            out.append(fa.flow_matching_error(teacher, rows, t, x0, c, reduction).mean())
+    return torch.stack(out)
+
+
+@pytest.mark.parametrize("reduction", ["mean", "sum"])
+def test_dist_estimator_matches_brute_force(reduction):
+    torch.manual_seed(0)
+    args = small_args()
+    teacher = fa.Teacher(3, args)
+    with torch.no_grad():
+        teacher.net[0].weight[:, -2:] *= 30  # make the label matter, so a label mix-up would show
+    x1 = torch.randn(3, 3)
+    with torch.no_grad():
+        d0, d1 = fa.estimate_dist(teacher, x1, 20_000, args.noise_scale, reduction)
+    for label, estimate in ((0, d0), (1, d1)):
+        exact = brute_force_dist(teacher, x1, label, args.noise_scale, reduction)
+        assert torch.allclose(estimate, exact, rtol=0.02), (label, estimate, exact)
+    assert ((d0 - d1).abs() > 0.1 * d1).all()  # the two labels are different models
+
+
+def test_single_sample_dist_is_unbiased_and_crn_is_optional():
+    torch.manual_seed(1)
+    args = small_args()
+    teacher = fa.Teacher(3, args)
+    x1 = torch.randn(2, 3)
+    reps = 20_000
+    with torch.no_grad():
+        exact = brute_force_dist(teacher, x1, 1, args.noise_scale, "mean")
+        # S = 1 (the training loss' estimate), many independent repeats of each row, unstratified.
+        _, d1 = fa.estimate_dist(teacher, x1.repeat_interleave(reps, 0), 1, args.noise_scale, "mean",
+                                 common_random_numbers=False, stratified=False)
+    assert torch.allclose(d1.view(2, reps).mean(1), exact, rtol=0.03)
+
+
+def test_discriminator_and_reward_identity():
+    torch.manual_seed(2)
+    dist0, dist1, tau = torch.rand(1000) * 3, torch.rand(1000) * 3, 0.1
+    # D as the paper writes it: a temperature-scaled softmax over negative distances (Eq. D).
+    d_softmax = torch.softmax(torch.stack([-dist1 / tau, -dist0 / tau], 1).double(), 1)[:, 0]
+    logit = fa.discriminator_logit(dist0, dist1, tau)
+    assert torch.allclose(torch.sigmoid(logit.double()), d_softmax, atol=1e-12)
+    # r = log D − log(1 − D) = (Dist0 − Dist1) / τ (Eq. reward_eq); compare where D is not saturated.
+    ok = (d_softmax > 1e-9) & (d_softmax < 1 - 1e-9)
+    reward = torch.log(d_softmax) - torch.log1p(-d_softmax)
+    assert torch.allclose(reward[ok], ((dist0 - dist1) / tau).double()[ok], atol=1e-6)
+    # Smaller Dist to the expert branch → larger D → higher reward.
+    assert fa.discriminator_logit(torch.tensor(1.0), torch.tensor(0.2), tau) > 0
+
+
+def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
+    torch.manual_seed(3)
+    args = small_args(train_num_samples=1, expert_loss_rate=0.0)
+    teacher = fa.Teacher(3, args)
+    xe, xa = torch.randn(64, 3), torch.randn(64, 3) + 2
+    torch.manual_seed(4)
+    loss, stats = fa.teacher_loss(teacher, xe, xa, args)
+    torch.manual_seed(4)  # the same draws again, by hand
+    d0e, d1e = fa.estimate_dist(teacher, xe, 1, args.noise_scale, args.dist_reduction)
+    d0a, d1a = fa.estimate_dist(teacher, xa, 1, args.noise_scale, args.dist_reduction)
+    De, Da = torch.sigmoid((d0e - d1e) / args.temperature), torch.sigmoid((d0a - d1a) / args.temperature)
+    manual = -(torch.log(De).mean() + torch.log(1 - Da).mean())
+    assert torch.allclose(loss, manual, rtol=1e-4)
+    args.expert_loss_rate = 1.0
+    torch.manual_seed(4)
+    loss_fm, _ = fa.teacher_loss(teacher, xe, xa, args)
+    assert torch.allclose(loss_fm - loss, d1e.mean(), rtol=1e-4)
+
+
+def test_inpainting_returns_the_given_state_exactly():
+    torch.manual_seed(5)
+    args = small_args()
+    teacher = fa.Teacher(5, args)
+    states = torch.randn(300, 3) * 2
+    out = fa.generate(teacher, 7, args.noise_scale, states=states, x_dim=5, chunk_size=128)
+    assert out.shape == (300, 5)
+    assert torch.equal(out[:, :3], states)
+    assert torch.isfinite(out[:, 3:]).all() and out[:, 3:].std() > 0
+
+
+def two_mode_batch(n, gen, anti=False):
+    """Modes at (−1, −1) and (1, 1) (anti=True: (−1, 1) and (1, −1)), std 0.1, equal weights."""
+    s = torch.where(torch.rand(n, generator=gen) < 0.5, -1.0, 1.0)
+    a = -s if anti else s
+    return torch.stack([s, a], 1) + 0.1 * torch.randn(n, 2, generator=gen)
+
+
+@pytest.fixture(scope="module")
+def two_mode_teacher():
+    """A teacher fit, with faopd_ppo's own loss, on expert = two diagonal modes, agent = the anti-diagonal."""
+    torch.manual_seed(6)
+    gen = torch.Generator().manual_seed(7)
+    args = small_args(discrim_num_unit=128, discrim_depth=3)
+    teacher = fa.Teacher(2, args)
+    opt = torch.optim.Adam(teacher.parameters(), lr=2e-3)
+    for _ in range(1500):
+        loss, _ = fa.teacher_loss(teacher, two_mode_batch(256, gen), two_mode_batch(256, gen, anti=True), args)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return teacher, args
+
+
+def test_two_mode_teacher_generates_both_modes(two_mode_teacher):
+    teacher, args = two_mode_teacher
+    torch.manual_seed(8)
+    x = fa.generate(teacher, 100, args.noise_scale, num_samples=4000, x_dim=2)
+    near_a = ((x - torch.tensor([-1.0, -1.0])).norm(dim=1) < 0.4).float().mean().item()
+    near_b = ((x - torch.tensor([1.0, 1.0])).norm(dim=1) < 0.4).float().mean().item()
+    assert near_a + near_b > 0.85, (near_a, near_b)
+    assert 0.3 < near_a / (near_a + near_b) < 0.7, (near_a, near_b)  # both modes, roughly equal weight
+    # Inpainting conditions on the state: s = −1 gives a ≈ −1, s = +1 gives a ≈ +1 (an average would give 0).
+    states = torch.cat([torch.full((500, 1), -1.0), torch.full((500, 1), 1.0)])
+    a = fa.generate(teacher, 100, args.noise_scale, states=states, x_dim=2)[:, 1]
+    assert (a[:500] < 0).float().mean() > 0.9 and (a[500:] > 0).float().mean() > 0.9
+    assert a[:500].mean() < -0.6 and a[500:].mean() > 0.6
+
+
+def test_two_mode_teacher_scores_in_distribution_above_out_of_distribution(two_mode_teacher):
+    teacher, args = two_mode_teacher
+    gen = torch.Generator().manual_seed(9)
+    torch.manual_seed(9)
+    x_in, x_out = two_mode_batch(500, gen), two_mode_batch(500, gen, anti=True)
+    d0_in, d1_in = fa.estimate_dist_chunked(teacher, x_in, args)
+    d0_out, d1_out = fa.estimate_dist_chunked(teacher, x_out, args)
+    reward_in = fa.discriminator_logit(d0_in, d1_in, args.temperature)
+    reward_out = fa.discriminator_logit(d0_out, d1_out, args.temperature)
+    assert (d1_in.mean() < d1_out.mean()) and (reward_in.mean() > reward_out.mean() + 1.0)
+    assert (reward_in > reward_out.median()).float().mean() > 0.9
+
+
+def test_bfloat16_inference_matches_float32():
+    torch.manual_seed(10)
+    args = small_args()
+    teacher = fa.Teacher(4, args)
+    x = torch.randn(64, 4)
+    torch.manual_seed(11)
+    d32 = fa.estimate_dist_chunked(teacher, x, args)
+    args.teacher_inference_dtype = "bfloat16"
+    torch.manual_seed(11)
+    d16 = fa.estimate_dist_chunked(teacher, x, args)
+    assert d16[0].dtype == torch.float32
+    assert torch.allclose(d32[0], d16[0], rtol=0.03) and torch.allclose(d32[1], d16[1], rtol=0.03)
