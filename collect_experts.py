@@ -15,6 +15,7 @@ The `--algo ppo` branch is the plain PPO that faopd_ppo.py builds on (same Args 
 update); `charts/SPS` of the two scripts, run with the same sizes, gives FA-OPD's teacher overhead.
 """
 
+import csv
 import json
 import os
 import random
@@ -135,8 +136,8 @@ class Args:
     """the discount factor gamma"""
     tau: float = 0.005
     """target smoothing coefficient"""
-    batch_size: int = 256
-    """the batch size of sample from the replay memory"""
+    sac_batch_size: int = 256
+    """(SAC) the batch size of sample from the replay memory"""
     learning_starts: int = 5000
     """timestep to start learning"""
     policy_lr: float = 3e-4
@@ -493,7 +494,7 @@ def train_sac(args, envs, writer, run_dir, expert_path):
         obs = next_obs
 
         if global_step >= args.learning_starts:
-            idx = np.random.randint(0, n if buf_full else buf_pos, args.batch_size)
+            idx = np.random.randint(0, n if buf_full else buf_pos, args.sac_batch_size)
             b = {k: torch.as_tensor(v[idx]) for k, v in buf.items()}
             with torch.no_grad():
                 next_a, next_logp, _ = actor.get_action(b["next_obs"])
@@ -814,6 +815,10 @@ def train_ppo(args, envs, run_name, expert_path):
     # <<< shared: iteration-logging
     best_path = os.path.join(run_dir, "best.cleanrl_model")
     save_model(expert_path, load_model(best_path, args) if os.path.exists(best_path) else agent, args)
+    rows = list(csv.DictReader(open(eval_csv)))
+    best_row = max(rows, key=lambda r: float(r["return_mean"]) + 1e6 * float(r["success_rate"]))
+    torch.save(dict(torch.load(expert_path, weights_only=False), global_step=int(best_row["global_step"])),
+               expert_path)  # which checkpoint became the expert
 
 
 def load_expert_policy(expert_path, action_space, obs_dim):
@@ -872,6 +877,12 @@ if __name__ == "__main__":
     probe = make_env(args.env_id, env_kwargs, 0, False, "")()
     act, ck = load_expert_policy(expert_path, probe.action_space, int(np.prod(probe.observation_space.shape)))
     probe.close()
+    # The expert's score, measured now on separate evaluation episodes (deterministic, seeds ≠ the demos').
+    evaluation = rollout_episodes(args.env_id, env_kwargs, act, args.eval_episodes, seed=10_000 + args.seed)
+    eval_returns = [float(e["rewards"].sum()) for e in evaluation]
+    eval_success = float(np.mean([e["successes"].max() for e in evaluation]))
+    print(f"expert evaluation over {len(evaluation)} episodes: return {np.mean(eval_returns):.1f} ± "
+          f"{np.std(eval_returns):.1f}, success rate {eval_success:.3f}")
     episodes = rollout_episodes(args.env_id, env_kwargs, act, args.num_demo_episodes, seed=100_000 + args.seed)
     kept = [e for e in episodes if len(e["rewards"]) >= args.demo_min_length]
     if not kept:
@@ -880,7 +891,9 @@ if __name__ == "__main__":
     print(f"rolled out {len(episodes)} expert episodes, kept {len(kept)}: return {np.mean(returns):.1f} ± "
           f"{np.std(returns):.1f}")
     metadata = dict(env_id=args.env_id, env_kwargs=env_kwargs, expert_algo="sac" if "actor" in ck else "ppo",
-                    expert_eval_return=ck.get("eval_return"), expert_train_steps=ck.get("global_step"),
+                    expert_eval_return=float(np.mean(eval_returns)), expert_eval_return_std=float(np.std(eval_returns)),
+                    expert_eval_success_rate=eval_success, expert_eval_episodes=len(evaluation),
+                    expert_train_steps=ck.get("global_step"),
                     seed=args.seed, command="python " + " ".join(shlex.quote(a) for a in sys.argv),
                     created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     pool_path = os.path.join(args.demo_dir, f"{safe_env}_pool{len(kept)}.npz")

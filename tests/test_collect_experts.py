@@ -1,0 +1,99 @@
+"""collect_experts.py: tiny expert runs write loadable demonstrations; the shipped files are what they claim."""
+
+import glob
+import json
+import os
+
+import numpy as np
+import pytest
+
+import collect_experts as ce
+from conftest import ROOT, TINY, last_line, run_script
+
+
+def load(path):
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+def check_demo_file(path):
+    """Loads through the algorithm scripts' loader, matches its env, and its metadata matches its arrays."""
+    demo = load(path)
+    meta = json.loads(str(demo["metadata"]))
+    env = ce.make_env(meta["env_id"], meta["env_kwargs"], 0, False, "")()
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    assert np.all(env.action_space.low <= demo["actions"]) and np.all(demo["actions"] <= env.action_space.high)
+    env.close()
+    ce.load_demonstrations(path, obs_dim, act_dim)
+    n = len(demo["observations"])
+    for key in ("actions", "next_observations", "rewards", "terminations", "truncations", "episode_starts"):
+        assert len(demo[key]) == n, key
+    assert demo["observations"].dtype == np.float32 and demo["episode_starts"][0]
+    # Each episode ends exactly once, at a termination or truncation, right before the next episode's start.
+    ends = demo["terminations"] | demo["truncations"]
+    assert np.array_equal(np.flatnonzero(ends) + 1, np.append(np.flatnonzero(demo["episode_starts"])[1:], n))
+    assert meta["num_trajectories"] == demo["episode_starts"].sum() and meta["num_transitions"] == n
+    episode_id = np.cumsum(demo["episode_starts"]) - 1
+    returns = np.bincount(episode_id, weights=demo["rewards"].astype(np.float64))
+    assert np.allclose(returns, meta["returns"], rtol=1e-4)
+    assert np.isclose(meta["mean_return"], returns.mean(), rtol=1e-4)
+    # Within an episode, next_observations[i] is observations[i + 1].
+    inside = ~ends[:-1]
+    assert np.allclose(demo["next_observations"][:-1][inside], demo["observations"][1:][inside])
+    return meta
+
+
+@pytest.mark.parametrize("algo,extra", [("sac", ["--learning-starts", "200", "--sac-batch-size", "32"]),
+                                        ("ppo", TINY)])
+def test_tiny_expert_run_writes_demonstrations(tmp_path, algo, extra):
+    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--algo", algo, *extra,
+                      "--total-timesteps", "512", "--eval-every", "256", "--eval-episodes", "2",
+                      "--num-demo-episodes", "3", "--demo-sizes", "1,2", "--checkpoint-every", "256", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert os.path.exists(tmp_path / "experts" / "Hopper-v5" / "expert.pt")
+    pool = glob.glob(str(tmp_path / "demos" / "Hopper-v5_pool3.npz"))
+    assert pool, os.listdir(tmp_path / "demos")
+    meta = check_demo_file(pool[0])
+    assert meta["expert_algo"] == algo and meta["env_id"] == "Hopper-v5" and "collect_experts.py" in meta["command"]
+    for size in (1, 2):
+        assert check_demo_file(str(tmp_path / "demos" / f"Hopper-v5_{size}traj.npz"))["num_trajectories"] == size
+    # --skip-training re-rolls the saved expert deterministically: the same first trajectory again.
+    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--algo", algo, "--skip-training",
+                      "--num-demo-episodes", "1", "--demo-dir", "again", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    again = load(str(tmp_path / "again" / "Hopper-v5_1traj.npz"))
+    assert np.allclose(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5_1traj.npz"))["actions"])
+
+
+def test_sac_resumes_after_interruption(tmp_path):
+    common = ["--env-id", "Hopper-v5", "--learning-starts", "100", "--sac-batch-size", "32", "--eval-every", "0",
+              "--eval-episodes", "1", "--num-demo-episodes", "1", "--checkpoint-every", "200"]
+    assert run_script("collect_experts.py", *common, "--total-timesteps", "200", cwd=tmp_path).returncode == 0
+    proc = run_script("collect_experts.py", *common, "--total-timesteps", "400", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "resumed from" in proc.stdout and "at step 200" in proc.stdout
+
+
+def test_unknown_algo_is_a_clear_error(tmp_path):
+    proc = run_script("collect_experts.py", "--algo", "dqn", cwd=tmp_path)
+    assert proc.returncode != 0 and last_line(proc.stderr) == "error: unknown --algo 'dqn'; use sac or ppo"
+
+
+SHIPPED = sorted(glob.glob(os.path.join(ROOT, "demos", "*.npz")))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[os.path.basename(p) for p in SHIPPED])
+def test_shipped_demonstrations(path):
+    meta = check_demo_file(path)
+    assert {"env_id", "env_kwargs", "expert_algo", "seed", "command", "created"} <= set(meta)
+    if meta["env_id"] == "Hopper-v5":
+        assert meta["mean_return"] >= 3000 and min(meta["returns"]) >= 3000
+
+
+def test_hopper_demonstrations_are_shipped():
+    names = {os.path.basename(p) for p in SHIPPED}
+    assert "Hopper-v5_1traj.npz" in names
+    pools = [p for p in SHIPPED if os.path.basename(p).startswith("Hopper-v5_pool")]
+    assert pools and json.loads(str(load(pools[0])["metadata"]))["num_trajectories"] >= 25
+    one = json.loads(str(load(os.path.join(ROOT, "demos", "Hopper-v5_1traj.npz"))["metadata"]))
+    assert one["num_transitions"] == 1000

@@ -1,0 +1,119 @@
+"""faopd_ppo.py end to end on a tiny budget: what it writes, reload, resume, and bad input."""
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import ROOT, TINY, last_line, run_script, write_random_demos
+
+FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5"]
+
+
+def run_dirs(cwd):
+    return sorted(os.path.join(cwd, "runs", d) for d in os.listdir(os.path.join(cwd, "runs")))
+
+
+def test_hopper_end_to_end_writes_logs_model_and_reloads(tmp_path, hopper_demo):
+    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                      "--total-timesteps", "512", "--eval-every", "256", "--save-model", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    assert os.path.basename(run_dir).startswith("Hopper-v5__faopd_ppo__1__")
+    files = os.listdir(run_dir)
+    assert any(f.startswith("events.out.tfevents") for f in files)
+    rows = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
+    assert [int(r["global_step"]) for r in rows] == [256, 512] and all(int(r["episodes"]) == 2 for r in rows)
+    final = json.load(open(os.path.join(run_dir, "final.json")))
+    assert final["global_step"] == 512 and np.isfinite(final["return_mean"]) and final["sps"] > 0
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    acc = EventAccumulator(run_dir)
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    for tag in ("charts/episodic_return", "charts/SPS", "losses/policy_loss", "losses/action_distillation",
+                "teacher/loss", "teacher/D_expert", "teacher/D_agent", "teacher/reward_mean",
+                "teacher/reward_std", "teacher/Dist0", "teacher/Dist1", "eval/return", "eval/success_rate"):
+        assert tag in tags, tag
+
+    # The saved student carries its observation normaliser and evaluates to the same score when reloaded.
+    model = os.path.join(run_dir, "faopd_ppo.cleanrl_model")
+    state = torch.load(model, weights_only=False)["agent"]
+    assert state["obs_rms.count"] > 100 and not torch.allclose(state["obs_rms.mean"], torch.zeros(11).double())
+    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--eval-checkpoint", model, "--eval-episodes", "2",
+                      cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert f"return {final['return_mean']:.2f}" in proc.stdout
+
+
+def test_resume_continues_an_interrupted_run(tmp_path, hopper_demo):
+    common = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER, "--eval-every", "0"]
+    assert run_script("faopd_ppo.py", *common, "--total-timesteps", "256", cwd=tmp_path).returncode == 0
+    (run_dir,) = run_dirs(tmp_path)
+    checkpoint = os.path.join(run_dir, "checkpoint.pt")
+    assert torch.load(checkpoint, weights_only=False)["global_step"] == 256
+    proc = run_script("faopd_ppo.py", *common, "--total-timesteps", "512", "--resume", checkpoint, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "resumed" in proc.stdout and run_dirs(tmp_path) == [run_dir]
+    assert json.load(open(os.path.join(run_dir, "final.json")))["global_step"] == 512
+
+
+def test_dict_observation_env_with_success(tmp_path):
+    env_id = "gymnasium_robotics:PointMaze_UMaze-v3"
+    demo = str(tmp_path / "maze.npz")
+    write_random_demos(demo, env_id, num_episodes=2, max_steps=50)
+    assert np.load(demo)["observations"].shape[1] == 8  # observation 4 + achieved goal 2 + desired goal 2
+    proc = run_script("faopd_ppo.py", "--env-id", env_id, "--demo-path", demo, *TINY, *FAST_TEACHER,
+                      "--total-timesteps", "256", "--eval-every", "0", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    final = json.load(open(os.path.join(run_dir, "final.json")))
+    assert 0.0 <= final["success_rate"] <= 1.0 and final["global_step"] == 256
+
+
+def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, hopper_demo):
+    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                      "--total-timesteps", "512", "--ent-coef", "nan", cwd=tmp_path)
+    assert proc.returncode != 0
+    message = last_line(proc.stderr)
+    assert message.startswith("error: PPO loss is nan") and "--resume" in message
+    assert "Traceback" not in proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    state = torch.load(os.path.join(run_dir, "checkpoint.pt"), weights_only=False)
+    assert all(torch.isfinite(v).all() for v in state["agent"].values())
+
+
+def bad_input_error(tmp_path, *args):
+    proc = run_script("faopd_ppo.py", *TINY, "--total-timesteps", "128", *args, cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    return last_line(proc.stderr)
+
+
+def test_missing_demo_file(tmp_path):
+    msg = bad_input_error(tmp_path, "--demo-path", str(tmp_path / "nope.npz"))
+    assert msg.startswith("error: demonstration file") and "not found" in msg and "collect_experts.py" in msg
+
+
+def test_malformed_demo_file(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"this is not an npz file")
+    assert "is malformed" in bad_input_error(tmp_path, "--demo-path", str(bad))
+    np.savez(tmp_path / "keys.npz", obs=np.zeros((3, 11)))
+    assert "lacks ['observations', 'actions']" in bad_input_error(tmp_path, "--demo-path", str(tmp_path / "keys.npz"))
+    np.savez(tmp_path / "nan.npz", observations=np.full((3, 11), np.nan), actions=np.zeros((3, 3)))
+    assert "NaN" in bad_input_error(tmp_path, "--demo-path", str(tmp_path / "nan.npz"))
+
+
+def test_demo_dimension_mismatch(tmp_path):
+    demo = str(tmp_path / "walker.npz")
+    write_random_demos(demo, "Walker2d-v5", num_episodes=1, max_steps=20)
+    msg = bad_input_error(tmp_path, "--env-id", "Hopper-v5", "--demo-path", demo)
+    assert "dims 17/6 but the env has 11/3" in msg and "Walker2d-v5" in msg
+
+
+def test_unknown_env_id(tmp_path):
+    msg = bad_input_error(tmp_path, "--env-id", "Hoper-v5")
+    assert msg.startswith("error: cannot make env 'Hoper-v5'") and "module:EnvId" in msg
