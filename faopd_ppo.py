@@ -155,6 +155,9 @@ class Args:
     """σ of the FM source x0 ~ N(0, σ²I) (paper: 0.5; reference: 1.0)"""
     dist_reduction: str = "mean"
     """`mean` over the joint dimensions (reference; the paper's reported Dist ranges) or `sum` (paper's ‖·‖²)"""
+    logit_clip: float = 0.0
+    """clip the reward logit to ±logit_clip before the offset (0: no clip); with --reward-offset equal to it
+    the reward lies in [0, 2·clip]: a clearly non-expert pair earns what dying earns (README 'survival bias')"""
     reward_offset: float = 0.0
     """constant added to every reward (reference: +20 on Hopper/Walker2d); see README 'survival bias'"""
     reward_norm: bool = False
@@ -173,6 +176,8 @@ class Args:
     """with --ad-states teacher: joint samples per PPO minibatch"""
     ad_teacher_steps: int = 40
     """with --ad-states teacher: Euler steps per joint sample"""
+    norm_init_from_demos: bool = False
+    """start the running observation statistics from the expert states (then only student visits update them)"""
     chunk_size: int = 8192
     """rows per teacher forward pass (batched, chunked)"""
     teacher_inference_dtype: str = "auto"
@@ -413,21 +418,19 @@ def flow_matching_error(teacher, x1, t, x0, c, reduction):
 
 def estimate_dist(teacher, x1, num_samples, noise_scale, reduction, common_random_numbers=True, stratified=True):
     """Monte-Carlo Dist_θ(x | c) for both labels (paper Eq. dist, Appendix G): mean over S draws of
-    (t, x0), t stratified as t_i = (i + U_i) / S, all S samples of all rows in one batched pass.
+    (t, x0), t stratified as t_i = (i + U_i) / S; all S samples of all rows, both labels, in one teacher pass.
     Returns (dist0, dist1), each of shape (B,). Differentiable (the teacher's loss uses it with S = 1)."""
-    B, dim = x1.shape
-    S = num_samples
-    rows = x1.repeat_interleave(S, dim=0)                                   # (B·S, dim), row b repeated S times
-    n_draws = 1 if common_random_numbers else 2
-    dists = []
-    for label in (0, 1):
-        if label == 0 or n_draws == 2:
-            u = torch.rand(B, S)
-            t = ((torch.arange(S)[None] + u) / S if stratified else u).reshape(-1)
-            x0 = noise_scale * torch.randn_like(rows)
-        c = torch.full((B * S,), label)
-        dists.append(flow_matching_error(teacher, rows, t, x0, c, reduction).view(B, S).mean(1))
-    return dists[0], dists[1]
+    B, S = len(x1), num_samples
+    n_draws = 1 if common_random_numbers else 2                           # CRN: one (t, x0) draw for both
+    u = torch.rand(n_draws, B, S)
+    t = ((torch.arange(S) + u) / S if stratified else u).reshape(n_draws, B * S)
+    rows = x1.repeat_interleave(S, dim=0)                                 # (B·S, dim), row b repeated S times
+    x0 = noise_scale * torch.randn(n_draws, *rows.shape)
+    t, x0 = t.expand(2, -1).reshape(-1), x0.expand(2, -1, -1).reshape(-1, rows.shape[1])
+    c = torch.arange(2).repeat_interleave(B * S)                          # label 0 rows, then label 1 rows
+    err = flow_matching_error(teacher, rows.repeat(2, 1), t, x0, c, reduction)
+    dist = err.view(2, B, S).mean(2)
+    return dist[0], dist[1]
 
 
 def inference_autocast(args):
@@ -440,7 +443,7 @@ def inference_autocast(args):
 @torch.no_grad()
 def estimate_dist_chunked(teacher, x1, args):
     """estimate_dist over a large batch, in chunks of ~chunk_size teacher rows (the rollout's reward)."""
-    rows_per_chunk = max(1, args.chunk_size // args.num_samples)
+    rows_per_chunk = max(1, args.chunk_size // (2 * args.num_samples))  # each row: S samples × 2 labels
     with inference_autocast(args):
         parts = [estimate_dist(teacher, x1[i:i + rows_per_chunk], args.num_samples, args.noise_scale,
                                args.dist_reduction, args.common_random_numbers)
@@ -482,10 +485,10 @@ def teacher_loss(teacher, x_expert, x_agent, args):
     """BCE of D (expert → 1, agent → 0, paper Eq. disc) plus the c=1 flow-matching loss on expert pairs
     (expert_loss_rate) and, if set, on agent pairs (agent_loss_rate). With S = 1 the c=1 error of a pair *is*
     its flow-matching loss, so the BCE's forward pass supplies both."""
-    d0_e, d1_e = estimate_dist(teacher, x_expert, args.train_num_samples, args.noise_scale, args.dist_reduction,
-                               args.common_random_numbers)
-    d0_a, d1_a = estimate_dist(teacher, x_agent, args.train_num_samples, args.noise_scale, args.dist_reduction,
-                               args.common_random_numbers)
+    d0, d1 = estimate_dist(teacher, torch.cat([x_expert, x_agent]), args.train_num_samples, args.noise_scale,
+                           args.dist_reduction, args.common_random_numbers)  # one pass for all four
+    n = len(x_expert)
+    d0_e, d1_e, d0_a, d1_a = d0[:n], d1[:n], d0[n:], d1[n:]
     logit_e = discriminator_logit(d0_e, d1_e, args.temperature)
     logit_a = discriminator_logit(d0_a, d1_a, args.temperature)
     bce = (F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))
@@ -581,6 +584,8 @@ if __name__ == "__main__":
     # <<< shared: storage
 
     global_step, start_iteration = 0, 1
+    if args.norm_init_from_demos and args.norm_obs and not resume_state:
+        agent.obs_rms.update(expert_obs)
     if resume_state:
         agent.load_state_dict(resume_state["agent"])
         optimizer.load_state_dict(resume_state["optimizer"])
@@ -710,7 +715,10 @@ if __name__ == "__main__":
                 writer.add_scalar("teacher/loss", t_loss.item(), global_step)
             # Reward of the whole rollout with the teacher as it is after its update (SPEC §6).
             dist0, dist1 = estimate_dist_chunked(teacher, x_agent, args)
-            learned_reward = discriminator_logit(dist0, dist1, args.temperature) + args.reward_offset
+            learned_reward = discriminator_logit(dist0, dist1, args.temperature)
+            if args.logit_clip > 0:
+                learned_reward = learned_reward.clamp(-args.logit_clip, args.logit_clip)
+            learned_reward = learned_reward + args.reward_offset
             writer.add_scalar("teacher/Dist0", dist0.mean().item(), global_step)
             writer.add_scalar("teacher/Dist1", dist1.mean().item(), global_step)
             writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)

@@ -81,8 +81,8 @@ def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
     torch.manual_seed(4)
     loss, stats = fa.teacher_loss(teacher, xe, xa, args)
     torch.manual_seed(4)  # the same draws again, by hand
-    d0e, d1e = fa.estimate_dist(teacher, xe, 1, args.noise_scale, args.dist_reduction)
-    d0a, d1a = fa.estimate_dist(teacher, xa, 1, args.noise_scale, args.dist_reduction)
+    d0, d1 = fa.estimate_dist(teacher, torch.cat([xe, xa]), 1, args.noise_scale, args.dist_reduction)
+    d0e, d1e, d0a, d1a = d0[:64], d1[:64], d0[64:], d1[64:]
     De, Da = torch.sigmoid((d0e - d1e) / args.temperature), torch.sigmoid((d0a - d1a) / args.temperature)
     manual = -(torch.log(De).mean() + torch.log(1 - Da).mean())
     assert torch.allclose(loss, manual, rtol=1e-4)
