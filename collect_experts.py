@@ -85,6 +85,8 @@ class Args:
     """comma-separated numbers of trajectories for the shipped subsets (besides the whole pool)"""
     demo_dir: str = "demos"
     """folder for the demonstration files"""
+    expert_dir: str = "experts"
+    """folder for the expert checkpoints (`{expert_dir}/{env}/expert.pt`)"""
     resume: Optional[str] = None
     """(PPO) resume from this checkpoint.pt (default: the expert run's own checkpoint, if any)"""
     reward_norm: bool = True
@@ -848,8 +850,8 @@ if __name__ == "__main__":
     run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
     safe_env = args.env_id.replace(":", "_").replace("/", "_")
     run_dir = os.path.join("runs", "experts", f"{safe_env}__{args.algo}__{args.seed}")
-    os.makedirs(os.path.join("experts", safe_env), exist_ok=True)
-    expert_path = os.path.join("experts", safe_env, "expert.pt")
+    os.makedirs(os.path.join(args.expert_dir, safe_env), exist_ok=True)
+    expert_path = os.path.join(args.expert_dir, safe_env, "expert.pt")
 
     random.seed(args.seed)
     np.random.seed(args.seed)

@@ -131,12 +131,12 @@ class Args:
     """size of the sinusoidal embedding of the flow time t (reference: 2)"""
     label_repeat: int = 1
     """the one-hot label c is repeated this many times in the input (reference: 10 on locomotion)"""
-    disc_lr: float = 1e-4
-    """learning rate of the teacher (reference: 1e-3 goal tasks, 1e-4 locomotion)"""
-    disc_batch_size: int = 128
-    """teacher minibatch (expert and agent pairs each); one pass over min(expert, agent) per update"""
-    disc_epochs: int = 1
-    """passes of the teacher over min(expert, agent) pairs per teacher update"""
+    disc_lr: float = 1e-3
+    """learning rate of the teacher (paper: 1e-4; reference: 1e-3 goal tasks, 1e-4 locomotion; README)"""
+    disc_batch_size: int = 256
+    """teacher minibatch (expert and agent pairs each; reference: 128)"""
+    disc_epochs: int = 50
+    """passes over min(expert, agent) pairs per teacher update (reference: 1; README 'Deviations')"""
     reward_update_freq: int = 1
     """update the teacher every this many PPO iterations (paper: 1)"""
     expert_loss_rate: float = 1.0
@@ -155,11 +155,11 @@ class Args:
     """σ of the FM source x0 ~ N(0, σ²I) (paper: 0.5; reference: 1.0)"""
     dist_reduction: str = "mean"
     """`mean` over the joint dimensions (reference; the paper's reported Dist ranges) or `sum` (paper's ‖·‖²)"""
-    logit_clip: float = 0.0
+    logit_clip: float = 5.0
     """clip the reward logit to ±logit_clip before the offset (0: no clip); with --reward-offset equal to it
     the reward lies in [0, 2·clip]: a clearly non-expert pair earns what dying earns (README 'survival bias')"""
-    reward_offset: float = 0.0
-    """constant added to every reward (reference: +20 on Hopper/Walker2d); see README 'survival bias'"""
+    reward_offset: float = 5.0
+    """constant added to every reward (paper: 0; reference: +20 on Hopper/Walker2d); README 'survival bias'"""
     reward_norm: bool = False
     """divide rewards by the running std of the discounted return (paper: False; reference: True)"""
     reward_clip: float = 0.0
@@ -176,13 +176,13 @@ class Args:
     """with --ad-states teacher: joint samples per PPO minibatch"""
     ad_teacher_steps: int = 40
     """with --ad-states teacher: Euler steps per joint sample"""
-    norm_init_from_demos: bool = False
+    norm_init_from_demos: bool = True
     """start the running observation statistics from the expert states (then only student visits update them)"""
-    chunk_size: int = 8192
-    """rows per teacher forward pass (batched, chunked)"""
-    teacher_inference_dtype: str = "auto"
-    """dtype of the teacher's no-grad passes (reward, inpainting): `float32`, `bfloat16`, or `auto` (bfloat16
-    where the CPU has AMX/AVX512-BF16, ≈2× faster here; training is always float32)"""
+    chunk_size: int = 16384
+    """rows per teacher forward pass (batched, chunked; 16384 measured fastest here)"""
+    teacher_dtype: str = "auto"
+    """compute dtype of the teacher's passes (training, reward, inpainting): `float32`, `bfloat16` (autocast;
+    weights and optimiser stay float32), or `auto` (bfloat16 where the CPU has AVX512-BF16/AMX: ≈2× faster)"""
 
     # >>> shared: args-derived
     batch_size: int = 0
@@ -433,10 +433,10 @@ def estimate_dist(teacher, x1, num_samples, noise_scale, reduction, common_rando
     return dist[0], dist[1]
 
 
-def inference_autocast(args):
-    """Autocast context for the teacher's no-grad passes (see --teacher-inference-dtype)."""
-    use_bf16 = args.teacher_inference_dtype == "bfloat16" or (
-        args.teacher_inference_dtype == "auto" and torch.cpu._is_avx512_bf16_supported())
+def teacher_autocast(args):
+    """Autocast context for the teacher's passes (see --teacher-dtype)."""
+    use_bf16 = args.teacher_dtype == "bfloat16" or (
+        args.teacher_dtype == "auto" and torch.cpu._is_avx512_bf16_supported())
     return torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16)
 
 
@@ -444,7 +444,7 @@ def inference_autocast(args):
 def estimate_dist_chunked(teacher, x1, args):
     """estimate_dist over a large batch, in chunks of ~chunk_size teacher rows (the rollout's reward)."""
     rows_per_chunk = max(1, args.chunk_size // (2 * args.num_samples))  # each row: S samples × 2 labels
-    with inference_autocast(args):
+    with teacher_autocast(args):
         parts = [estimate_dist(teacher, x1[i:i + rows_per_chunk], args.num_samples, args.noise_scale,
                                args.dist_reduction, args.common_random_numbers)
                  for i in range(0, len(x1), rows_per_chunk)]
@@ -502,7 +502,7 @@ def teacher_loss(teacher, x_expert, x_agent, args):
 def check_args(args):
     choices = {"teacher_arch": ("mlp", "resnet"), "dist_reduction": ("mean", "sum"),
                "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"), "ad_states": ("student", "teacher"),
-               "teacher_inference_dtype": ("auto", "float32", "bfloat16")}
+               "teacher_dtype": ("auto", "float32", "bfloat16")}
     for name, allowed in choices.items():
         if getattr(args, name) not in allowed:
             sys.exit(f"error: --{name.replace('_', '-')} {getattr(args, name)!r} is not one of {allowed}")
@@ -567,7 +567,7 @@ if __name__ == "__main__":
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     teacher = Teacher(obs_dim + act_dim, args)
-    teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr)
+    teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
     discounted_return = np.zeros(args.num_envs)
 
@@ -632,7 +632,7 @@ if __name__ == "__main__":
         if args.ad_states == "student":
             states, targets = b_obs[mb_inds], ad_targets[mb_inds]
         else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
-            with inference_autocast(args):
+            with teacher_autocast(args):
                 joint = generate(teacher, args.ad_teacher_steps, args.noise_scale,
                                  num_samples=args.ad_teacher_samples, x_dim=obs_dim + act_dim,
                                  chunk_size=args.chunk_size).float()
@@ -704,7 +704,8 @@ if __name__ == "__main__":
                     perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent))
                     for j in range(n_batches):
                         sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
-                        t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent[perm_a[sl]], args)
+                        with teacher_autocast(args):
+                            t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent[perm_a[sl]], args)
                         if not torch.isfinite(t_loss):
                             stop(f"error: teacher loss is {t_loss.item()} at step {global_step}", iteration)
                         teacher_optimizer.zero_grad()
@@ -736,7 +737,7 @@ if __name__ == "__main__":
             # <<< shared: reward-scaling
             # Action-distillation targets a_G ~ G_θ(· | s, c=1), once per rollout, by state inpainting.
             if args.beta > 0 and args.ad_states == "student":
-                with inference_autocast(args):
+                with teacher_autocast(args):
                     ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=states_norm,
                                           x_dim=obs_dim + act_dim, chunk_size=args.chunk_size)[:, obs_dim:].float()
             writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)

@@ -9,7 +9,7 @@ import faopd_ppo as fa
 
 def small_args(**overrides):
     base = dict(discrim_depth=3, discrim_num_unit=64, noise_scale=0.5, temperature=0.1, num_samples=100,
-                teacher_inference_dtype="float32")
+                teacher_dtype="float32")
     base.update(overrides)
     return fa.Args(**base)
 
@@ -161,7 +161,7 @@ def test_bfloat16_inference_matches_float32():
     x = torch.randn(64, 4)
     torch.manual_seed(11)
     d32 = fa.estimate_dist_chunked(teacher, x, args)
-    args.teacher_inference_dtype = "bfloat16"
+    args.teacher_dtype = "bfloat16"
     torch.manual_seed(11)
     d16 = fa.estimate_dist_chunked(teacher, x, args)
     assert d16[0].dtype == torch.float32
