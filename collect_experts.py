@@ -564,8 +564,8 @@ def train_ppo(args, envs, run_name, expert_path):
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # >>> shared: logging
     resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
-    run_name = resume_state["run_name"] if resume_state else \
-        f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    if resume_state:
+        run_name = resume_state["run_name"]
     run_dir = os.path.join("runs", run_name)
     if args.track:
         import wandb

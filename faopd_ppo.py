@@ -533,7 +533,8 @@ if __name__ == "__main__":
               f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
         sys.exit(0)
 
-    envs = make_vector_env(args, args.num_envs, "train")
+    run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    envs = make_vector_env(args, args.num_envs, run_name, args.capture_video)
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
@@ -547,8 +548,8 @@ if __name__ == "__main__":
 
     # >>> shared: logging
     resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
-    run_name = resume_state["run_name"] if resume_state else \
-        f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    if resume_state:
+        run_name = resume_state["run_name"]
     run_dir = os.path.join("runs", run_name)
     if args.track:
         import wandb

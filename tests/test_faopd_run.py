@@ -61,6 +61,16 @@ def test_resume_continues_an_interrupted_run(tmp_path, hopper_demo):
     assert json.load(open(os.path.join(run_dir, "final.json")))["global_step"] == 512
 
 
+def test_capture_video_headless(tmp_path, hopper_demo):
+    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                      "--total-timesteps", "128", "--eval-every", "0", "--capture-video", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (video_dir,) = os.listdir(tmp_path / "videos")
+    assert video_dir.startswith("Hopper-v5__faopd_ppo__1__")
+    videos = [f for f in os.listdir(tmp_path / "videos" / video_dir) if f.endswith(".mp4")]
+    assert videos and os.path.getsize(tmp_path / "videos" / video_dir / videos[0]) > 1000
+
+
 def test_dict_observation_env_with_success(tmp_path):
     env_id = "gymnasium_robotics:PointMaze_UMaze-v3"
     demo = str(tmp_path / "maze.npz")

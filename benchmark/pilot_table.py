@@ -1,0 +1,24 @@
+"""Render a study's pilot runs as a markdown table: flags (from commands.txt) beside measured evaluations.
+
+    python benchmark/pilot_table.py benchmark/results/pilots_hopper > benchmark/results/pilots_hopper/table.md
+"""
+
+import csv
+import os
+import sys
+
+study = sys.argv[1]
+print("| pilot | flags | steps run | best eval return | last eval return (step) |")
+print("|---|---|---|---|---|")
+for line in open(os.path.join(study, "commands.txt")):
+    if line.startswith("#") or "|" not in line:
+        continue
+    name, flags = (part.strip() for part in line.split("|", 1))
+    rows = list(csv.DictReader(open(os.path.join(study, name, "eval.csv"))))
+    if not rows:
+        print(f"| {name} | `{flags}` | 0 | – | – |")
+        continue
+    best = max(float(r["return_mean"]) for r in rows)
+    last = rows[-1]
+    print(f"| {name} | `{flags}` | {int(last['global_step']):,} | {best:.0f} | "
+          f"{float(last['return_mean']):.0f} ± {float(last['return_std']):.0f} ({int(last['global_step']):,}) |")
