@@ -133,9 +133,7 @@ class Args:
     # <<< shared: args-ppo
     # SAC (Haarnoja et al. 2018, CleanRL defaults)
     buffer_size: int = 1_000_000
-    """the replay memory buffer size"""
-    gamma: float = 0.99
-    """the discount factor gamma"""
+    """the replay memory buffer size (SAC uses --gamma of the PPO section too)"""
     tau: float = 0.005
     """target smoothing coefficient"""
     sac_batch_size: int = 256
@@ -233,6 +231,29 @@ def load_demonstrations(path, obs_dim, act_dim):
 # <<< shared: demonstrations
 
 
+# >>> shared: evaluation
+def evaluate(act, args, num_episodes, seed):
+    """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
+    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    envs = make_vector_env(args, num_episodes, "eval")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    obs, _ = envs.reset(seed=seed)
+    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    running = np.ones(num_episodes, dtype=bool)
+    while running.any():
+        obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
+        returns += reward * running
+        for key in ("success", "is_success"):
+            if key in infos:
+                successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
+            if "final_info" in infos and key in infos["final_info"]:
+                successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
+        running &= ~(term | trunc)
+    envs.close()
+    return returns, successes
+# <<< shared: evaluation
+
+
 # >>> shared: ppo-agent
 def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     torch.nn.init.orthogonal_(layer.weight, std)
@@ -287,6 +308,13 @@ class Agent(nn.Module):
         """Raw observations → the student's (and the teacher's) input; never updates the statistics."""
         return self.obs_rms(raw_obs) if self.norm_obs else torch.as_tensor(raw_obs, dtype=torch.float32)
 
+    def act(self, raw_obs, stochastic=False):
+        """Deployment: raw observations (batch) → actions (numpy), mean action unless `stochastic`."""
+        with torch.no_grad():
+            x = self.normalize(raw_obs)
+            action = self.get_action_and_value(x)[0] if stochastic else self.actor_mean(x)
+        return action.numpy()
+
     def get_value(self, x):
         return self.critic(x)
 
@@ -297,30 +325,6 @@ class Agent(nn.Module):
         if action is None:
             action = probs.sample()
         return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
-
-
-def evaluate(agent, args, num_episodes, seed, stochastic=False):
-    """Run `num_episodes` fresh episodes, one per env of a separate vector env, without touching the
-    observation statistics; return per-episode returns and success flags."""
-    envs = make_vector_env(args, num_episodes, "eval")
-    low, high = envs.single_action_space.low, envs.single_action_space.high
-    obs, _ = envs.reset(seed=seed)
-    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
-    running = np.ones(num_episodes, dtype=bool)
-    while running.any():
-        with torch.no_grad():
-            x = agent.normalize(obs)
-            action = agent.get_action_and_value(x)[0] if stochastic else agent.actor_mean(x)
-        obs, reward, term, trunc, infos = envs.step(np.clip(action.numpy(), low, high))
-        returns += reward * running
-        for key in ("success", "is_success"):
-            if key in infos:
-                successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
-            if "final_info" in infos and key in infos["final_info"]:
-                successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
-        running &= ~(term | trunc)
-    envs.close()
-    return returns, successes
 
 
 def save_model(path, agent, args):
@@ -461,13 +465,9 @@ def train_sac(args, envs, writer, run_dir, expert_path):
         start_step, best_eval = ck["global_step"], ck["best_eval"]
         print(f"resumed from {resume_path} at step {start_step} (best eval {best_eval:.1f})")
 
-    def evaluate():
-        def act(o):
-            with torch.no_grad():
-                return actor.get_action(torch.as_tensor(o, dtype=torch.float32)[None])[2][0].numpy()
-        eps = rollout_episodes(args.env_id, json.loads(args.env_kwargs), act, args.eval_episodes,
-                               seed=10_000 + args.seed)
-        return float(np.mean([e["rewards"].sum() for e in eps]))
+    def deterministic_action(raw_obs):
+        with torch.no_grad():
+            return actor.get_action(torch.as_tensor(raw_obs, dtype=torch.float32))[2].numpy()
 
     envs.single_action_space.seed(args.seed + start_step)
     obs, _ = envs.reset(seed=args.seed + start_step)
@@ -537,7 +537,7 @@ def train_sac(args, envs, writer, run_dir, expert_path):
 
         step = global_step + 1
         if (args.eval_every and step % args.eval_every == 0) or step == args.total_timesteps:
-            score = evaluate()
+            score = float(evaluate(deterministic_action, args, args.eval_episodes, seed=10_000 + args.seed)[0].mean())
             writer.add_scalar("eval/return", score, step)
             sps = int((step - sps_step) / (time.time() - start_time))
             print(f"step {step}: eval return {score:.1f} (best {max(best_eval, score):.1f}), SPS {sps}", flush=True)
@@ -579,6 +579,16 @@ def train_ppo(args, envs, run_name, expert_path):
     if not os.path.exists(eval_csv):
         with open(eval_csv, "w") as f:
             f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+
+    def evaluate_and_log(act, global_step):
+        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
+        returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
+        writer.add_scalar("eval/return", returns.mean(), global_step)
+        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+        with open(eval_csv, "a") as f:
+            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
+                    f"{len(returns)},{time.time() - start_time:.1f}\n")
+        return returns, successes
     # <<< shared: logging
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
@@ -776,13 +786,8 @@ def train_ppo(args, envs, run_name, expert_path):
             if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
                     and not last_iteration):
                 eval_start = time.time()
-                returns_eval, successes_eval = evaluate(agent, args, args.eval_episodes, seed=args.seed + 10_000,
-                                                        stochastic=args.eval_stochastic)
-                writer.add_scalar("eval/return", returns_eval.mean(), global_step)
-                writer.add_scalar("eval/success_rate", successes_eval.mean(), global_step)
-                with open(eval_csv, "a") as f:
-                    f.write(f"{global_step},{returns_eval.mean():.4f},{returns_eval.std():.4f},"
-                            f"{successes_eval.mean():.4f},{len(returns_eval)},{time.time() - start_time:.1f}\n")
+                returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic),
+                                                                global_step)
                 print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
                       f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
                 if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
@@ -793,13 +798,7 @@ def train_ppo(args, envs, run_name, expert_path):
     except KeyboardInterrupt:
         stop("interrupted", iteration)
 
-    returns_eval, successes_eval = evaluate(agent, args, args.eval_episodes, seed=args.seed + 10_000,
-                                            stochastic=args.eval_stochastic)
-    writer.add_scalar("eval/return", returns_eval.mean(), global_step)
-    writer.add_scalar("eval/success_rate", successes_eval.mean(), global_step)
-    with open(eval_csv, "a") as f:
-        f.write(f"{global_step},{returns_eval.mean():.4f},{returns_eval.std():.4f},"
-                f"{successes_eval.mean():.4f},{len(returns_eval)},{time.time() - start_time:.1f}\n")
+    returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
              "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
