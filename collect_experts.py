@@ -85,6 +85,8 @@ class Args:
     """comma-separated numbers of trajectories for the shipped subsets (besides the whole pool)"""
     demo_dir: str = "demos"
     """folder for the demonstration files"""
+    latency_batch: int = 32
+    """(PPO) batch size N of the batch-N action-latency measurement in final.json"""
     expert_dir: str = "experts"
     """folder for the expert checkpoints (`{expert_dir}/{env}/expert.pt`)"""
     resume: Optional[str] = None
@@ -252,6 +254,23 @@ def evaluate(act, args, num_episodes, seed):
     envs.close()
     return returns, successes
 # <<< shared: evaluation
+
+
+# >>> shared: latency
+def action_latencies(act, raw_obs, batch):
+    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
+    out = {}
+    for n in (1, batch):
+        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
+        act(obs)  # warm-up
+        times = []
+        for _ in range(50):
+            start = time.perf_counter()
+            act(obs)
+            times.append(time.perf_counter() - start)
+        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
+    return out
+# <<< shared: latency
 
 
 # >>> shared: ppo-agent
@@ -629,13 +648,12 @@ def train_ppo(args, envs, run_name, expert_path):
         torch.save(state, tmp)
         os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
 
-    def stop(message, iteration):
+    def stop(message):
         """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
         writer.close()
         envs.close()
         checkpoint = os.path.join(run_dir, "checkpoint.pt")
-        sys.exit(f"{message}; the last good checkpoint ({checkpoint}, iteration {iteration - 1}) is kept: "
-                 f"continue with --resume {checkpoint}")
+        sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
     def on_sigterm(signum, frame):
         raise KeyboardInterrupt
@@ -757,7 +775,7 @@ def train_ppo(args, envs, run_name, expert_path):
                     loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
                     loss = loss + extra_policy_loss(mb_inds)
                     if not torch.isfinite(loss):
-                        stop(f"error: PPO loss is {loss.item()} at step {global_step}", iteration)
+                        stop(f"error: PPO loss is {loss.item()} at step {global_step}")
                     optimizer.zero_grad()
                     loss.backward()
                     nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
@@ -796,13 +814,14 @@ def train_ppo(args, envs, run_name, expert_path):
                 time_outside_training += time.time() - eval_start
             save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
     except KeyboardInterrupt:
-        stop("interrupted", iteration)
+        stop("interrupted")
 
     returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
              "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
-             "wall_s": time.time() - start_time}
+             "wall_s": time.time() - start_time,
+             **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
     print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "

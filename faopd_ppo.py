@@ -70,6 +70,8 @@ class Args:
     """expert demonstration file (.npz, README 'Demonstration file format'); default demos/{env}_1traj.npz"""
     eval_episodes: int = 10
     """number of evaluation episodes (fresh episodes on separate envs)"""
+    latency_batch: int = 32
+    """batch size N of the batch-N action-latency measurement written to final.json (batch 1 always)"""
     # <<< shared: args-plumbing
 
     # >>> shared: args-online
@@ -286,6 +288,23 @@ def evaluate(act, args, num_episodes, seed):
     envs.close()
     return returns, successes
 # <<< shared: evaluation
+
+
+# >>> shared: latency
+def action_latencies(act, raw_obs, batch):
+    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
+    out = {}
+    for n in (1, batch):
+        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
+        act(obs)  # warm-up
+        times = []
+        for _ in range(50):
+            start = time.perf_counter()
+            act(obs)
+            times.append(time.perf_counter() - start)
+        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
+    return out
+# <<< shared: latency
 
 
 # >>> shared: ppo-agent
@@ -629,13 +648,12 @@ if __name__ == "__main__":
         torch.save(state, tmp)
         os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
 
-    def stop(message, iteration):
+    def stop(message):
         """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
         writer.close()
         envs.close()
         checkpoint = os.path.join(run_dir, "checkpoint.pt")
-        sys.exit(f"{message}; the last good checkpoint ({checkpoint}, iteration {iteration - 1}) is kept: "
-                 f"continue with --resume {checkpoint}")
+        sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
     def on_sigterm(signum, frame):
         raise KeyboardInterrupt
@@ -727,7 +745,7 @@ if __name__ == "__main__":
                         with teacher_autocast(args):
                             t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent[perm_a[sl]], args)
                         if not torch.isfinite(t_loss):
-                            stop(f"error: teacher loss is {t_loss.item()} at step {global_step}", iteration)
+                            stop(f"error: teacher loss is {t_loss.item()} at step {global_step}")
                         teacher_optimizer.zero_grad()
                         t_loss.backward()
                         teacher_optimizer.step()
@@ -816,7 +834,7 @@ if __name__ == "__main__":
                     loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
                     loss = loss + extra_policy_loss(mb_inds)
                     if not torch.isfinite(loss):
-                        stop(f"error: PPO loss is {loss.item()} at step {global_step}", iteration)
+                        stop(f"error: PPO loss is {loss.item()} at step {global_step}")
                     optimizer.zero_grad()
                     loss.backward()
                     nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
@@ -859,13 +877,14 @@ if __name__ == "__main__":
                 time_outside_training += time.time() - eval_start
             save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
     except KeyboardInterrupt:
-        stop("interrupted", iteration)
+        stop("interrupted")
 
     returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
              "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
-             "wall_s": time.time() - start_time}
+             "wall_s": time.time() - start_time,
+             **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
     print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "

@@ -1,0 +1,407 @@
+"""Flow-matching behaviour cloning: the FP (Flow Matching Policy) baseline of FA-OPD (SPEC §5).
+
+Paper: "FA-OPD" (../shared/paper/fa-opd.tex), Sec. 3.1 (flow matching as a policy class) and the baseline
+appendix. A conditional flow-matching policy a | s is cloned from the demonstrations and never interacts with
+the environment during training: straight (OT) path a_t = (1 − t)·a0 + t·a, a0 ~ N(0, σ²I), velocity MLP
+v(a_t, t | s_norm) regressed onto a − a0 (the FM loss of Sec. 3.1); acting integrates the ODE with K Euler
+steps from noise (or from a0 = 0 with --deterministic). Evaluation uses the environment's true reward.
+
+    python bc_flow.py --env-id Hopper-v5
+    python bc_flow.py --env-id Hopper-v5 --num-inference-steps 1
+    python bc_flow.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/bc_flow.cleanrl_model
+"""
+
+import json
+import os
+import random
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.optim as optim
+import tyro
+from torch.utils.tensorboard import SummaryWriter
+
+
+# >>> shared: args-plumbing
+@dataclass
+class Args:
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=True`"""
+    cuda: bool = False
+    """if toggled, cuda will be used when available"""
+    num_threads: int = 1
+    """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
+    track: bool = False
+    """if toggled, this experiment will be tracked with Weights and Biases"""
+    wandb_project_name: str = "fa-opd"
+    """the wandb's project name"""
+    wandb_entity: Optional[str] = None
+    """the entity (team) of wandb's project"""
+    capture_video: bool = False
+    """whether to capture videos of the agent performances (check out `videos` folder); needs moviepy"""
+    save_model: bool = False
+    """whether to save the final model (with its observation normaliser) into the run folder"""
+    eval_checkpoint: Optional[str] = None
+    """if set, load this saved model, evaluate it for `eval_episodes` episodes, and exit"""
+    resume: Optional[str] = None
+    """resume an interrupted run from its `checkpoint.pt`"""
+    env_id: str = "Hopper-v5"
+    """the id of the environment (any continuous-action gymnasium id, or `module:EnvId`)"""
+    env_kwargs: str = "{}"
+    """JSON dict of keyword arguments for `gym.make`"""
+    demo_path: Optional[str] = None
+    """expert demonstration file (.npz, README 'Demonstration file format'); default demos/{env}_1traj.npz"""
+    eval_episodes: int = 10
+    """number of evaluation episodes (fresh episodes on separate envs)"""
+    latency_batch: int = 32
+    """batch size N of the batch-N action-latency measurement written to final.json (batch 1 always)"""
+    # <<< shared: args-plumbing
+    # --- behaviour cloning ----------------------------------------------------------------------------------
+    num_gradient_steps: int = 100_000
+    """gradient steps of behaviour cloning (no environment interaction)"""
+    eval_every: int = 10_000
+    """evaluate the policy every this many gradient steps (0: only at the end)"""
+    batch_size: int = 256
+    """demonstration pairs per gradient step"""
+    learning_rate: float = 3e-4
+    """Adam learning rate"""
+    hidden_size: int = 256
+    """width of the velocity MLP"""
+    depth: int = 3
+    """hidden layers of the velocity MLP"""
+    time_embed_dim: int = 16
+    """size of the sinusoidal embedding of the flow time t"""
+    noise_scale: float = 1.0
+    """σ of the source a0 ~ N(0, σ²I)"""
+    num_inference_steps: int = 10
+    """K: Euler steps per action (1: one-step generation)"""
+    deterministic: bool = False
+    """act from a0 = 0 instead of a0 ~ N(0, σ²I) (a deterministic policy)"""
+    norm_obs: bool = True
+    """normalise states by the demonstrations' mean and std"""
+    latency_batch: int = 32
+    """batch size N for the batch-N action-latency measurement (batch 1 is always measured)"""
+
+
+# >>> shared: make-env
+def make_env(env_id, env_kwargs, idx, capture_video, run_name):
+    """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
+    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    its finite bounds."""
+
+    def thunk():
+        if capture_video and idx == 0:
+            env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+            env = gym.wrappers.RecordVideo(env, f"videos/{run_name}")
+        else:
+            env = gym.make(env_id, **env_kwargs)
+        if isinstance(env.observation_space, gym.spaces.Dict):
+            env = gym.wrappers.FlattenObservation(env)
+        env = gym.wrappers.RecordEpisodeStatistics(env)
+        return env
+
+    return thunk
+
+
+def make_vector_env(args, num_envs, run_name, capture_video=False):
+    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    the observation returned with it already belongs to the next episode, so no transition spans two."""
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+        envs = gym.vector.SyncVectorEnv(
+            [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
+            autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
+                 f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
+    if not isinstance(envs.single_action_space, gym.spaces.Box):
+        sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
+                 "these scripts need continuous (Box) actions")
+    return envs
+# <<< shared: make-env
+
+# >>> shared: demonstrations
+def load_demonstrations(path, obs_dim, act_dim):
+    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+    if not os.path.isfile(path):
+        sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
+                 f"--env-id <env>` or pass --demo-path")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            demo = {k: data[k] for k in data.files}
+        metadata = json.loads(str(demo.get("metadata", "{}")))
+    except Exception as e:  # zip, pickle or JSON errors all mean the same thing to the user
+        sys.exit(f"error: demonstration file {path!r} is malformed ({type(e).__name__}: {e}); re-create it with "
+                 "collect_experts.py")
+    missing = [k for k in ("observations", "actions") if k not in demo]
+    if missing:
+        sys.exit(f"error: demonstration file {path!r} lacks {missing}; re-create it with collect_experts.py")
+    obs, act = demo["observations"], demo["actions"]
+    if obs.ndim != 2 or act.ndim != 2 or len(obs) != len(act) or len(obs) == 0:
+        sys.exit(f"error: demonstration file {path!r} has observations {obs.shape} and actions {act.shape}; "
+                 "expected (N, obs_dim) and (N, act_dim) with the same N > 0")
+    if obs.shape[1] != obs_dim or act.shape[1] != act_dim:
+        sys.exit(f"error: demonstrations {path!r} have obs/action dims {obs.shape[1]}/{act.shape[1]} but the env "
+                 f"has {obs_dim}/{act_dim}; pass the demo file made for this --env-id (metadata says "
+                 f"{metadata.get('env_id', 'unknown')})")
+    if not (np.isfinite(obs).all() and np.isfinite(act).all()):
+        sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    return demo, metadata
+# <<< shared: demonstrations
+
+# >>> shared: evaluation
+def evaluate(act, args, num_episodes, seed):
+    """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
+    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    envs = make_vector_env(args, num_episodes, "eval")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    obs, _ = envs.reset(seed=seed)
+    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    running = np.ones(num_episodes, dtype=bool)
+    while running.any():
+        obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
+        returns += reward * running
+        for key in ("success", "is_success"):
+            if key in infos:
+                successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
+            if "final_info" in infos and key in infos["final_info"]:
+                successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
+        running &= ~(term | trunc)
+    envs.close()
+    return returns, successes
+# <<< shared: evaluation
+
+# >>> shared: latency
+def action_latencies(act, raw_obs, batch):
+    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
+    out = {}
+    for n in (1, batch):
+        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
+        act(obs)  # warm-up
+        times = []
+        for _ in range(50):
+            start = time.perf_counter()
+            act(obs)
+            times.append(time.perf_counter() - start)
+        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
+    return out
+# <<< shared: latency
+
+def time_embedding(t, dim):
+    """Sinusoidal features of the flow time t ∈ [0, 1]."""
+    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2))
+    angles = t[:, None] * freqs[None] * np.pi
+    return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
+
+
+class FlowPolicy(nn.Module):
+    """a | s by conditional flow matching; the state normaliser (from the demonstrations) is part of it."""
+
+    def __init__(self, obs_dim, act_dim, args):
+        super().__init__()
+        self.register_buffer("obs_mean", torch.zeros(obs_dim))
+        self.register_buffer("obs_std", torch.ones(obs_dim))
+        self.act_dim, self.time_dim, self.noise_scale = act_dim, args.time_embed_dim, args.noise_scale
+        self.num_inference_steps, self.deterministic = args.num_inference_steps, args.deterministic
+        layers, d = [], act_dim + obs_dim + 2 * (args.time_embed_dim // 2)
+        for _ in range(args.depth):
+            layers += [nn.Linear(d, args.hidden_size), nn.SiLU()]
+            d = args.hidden_size
+        self.net = nn.Sequential(*layers, nn.Linear(d, act_dim))
+
+    def normalize(self, raw_obs):
+        return ((torch.as_tensor(raw_obs, dtype=torch.float32) - self.obs_mean) / self.obs_std).clamp(-10, 10)
+
+    def velocity(self, a_t, t, s):
+        return self.net(torch.cat([a_t, time_embedding(t, self.time_dim), s], 1))
+
+    def loss(self, s, actions):
+        """Conditional flow-matching loss (paper Sec. 3.1): E ‖v(a_t, t | s) − (a − a0)‖²."""
+        t = torch.rand(len(actions))
+        a0 = self.noise_scale * torch.randn_like(actions)
+        a_t = (1 - t[:, None]) * a0 + t[:, None] * actions
+        return (self.velocity(a_t, t, s) - (actions - a0)).pow(2).sum(1).mean()
+
+    @torch.no_grad()
+    def sample(self, s, num_steps=None, deterministic=None):
+        """Integrate da/dt = v(a, t | s) from t = 0 to 1 with K Euler steps."""
+        num_steps = num_steps or self.num_inference_steps
+        deterministic = self.deterministic if deterministic is None else deterministic
+        a = torch.zeros(len(s), self.act_dim) if deterministic else self.noise_scale * torch.randn(len(s), self.act_dim)
+        for k in range(num_steps):
+            a = a + self.velocity(a, torch.full((len(s),), k / num_steps), s) / num_steps
+        return a
+
+    def act(self, raw_obs):
+        return self.sample(self.normalize(raw_obs)).numpy()
+
+
+def save_model(path, agent, args):
+    torch.save({"policy": agent.state_dict(), "obs_dim": agent.obs_mean.shape[0], "act_dim": agent.act_dim,
+                "args": vars(args)}, path)
+
+
+def load_model(path, args):
+    ck = torch.load(path, weights_only=False, map_location="cpu")
+    saved = Args(**{k: v for k, v in ck["args"].items() if k in Args.__dataclass_fields__})
+    if args is not None:  # inference-time choices may be changed on reload
+        saved.num_inference_steps, saved.deterministic = args.num_inference_steps, args.deterministic
+    agent = FlowPolicy(ck["obs_dim"], ck["act_dim"], saved)
+    agent.load_state_dict(ck["policy"])
+    return agent
+
+
+if __name__ == "__main__":
+    # >>> shared: bc-setup
+    args = tyro.cli(Args)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(args.num_threads)
+    safe_env = args.env_id.replace(":", "_").replace("/", "_")
+
+    if args.eval_checkpoint:
+        agent = load_model(args.eval_checkpoint, args)
+        returns, successes = evaluate(agent.act, args, args.eval_episodes, seed=args.seed + 10_000)
+        print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
+              f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
+        sys.exit(0)
+
+    run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    envs = make_vector_env(args, 1, run_name)  # for its spaces only: behaviour cloning never steps it
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
+    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}_1traj.npz")
+    demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
+    expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
+    expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
+    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
+    # <<< shared: bc-setup
+    agent = FlowPolicy(obs_dim, act_dim, args)
+    # >>> shared: logging
+    resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
+    if resume_state:
+        run_name = resume_state["run_name"]
+    run_dir = os.path.join("runs", run_name)
+    if args.track:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
+                   config=vars(args), name=run_name, monitor_gym=True, save_code=True)
+    writer = SummaryWriter(run_dir)
+    writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
+        f"|{key}|{value}|" for key, value in vars(args).items()))
+    eval_csv = os.path.join(run_dir, "eval.csv")
+    if not os.path.exists(eval_csv):
+        with open(eval_csv, "w") as f:
+            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+
+    def evaluate_and_log(act, global_step):
+        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
+        returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
+        writer.add_scalar("eval/return", returns.mean(), global_step)
+        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+        with open(eval_csv, "a") as f:
+            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
+                    f"{len(returns)},{time.time() - start_time:.1f}\n")
+        return returns, successes
+    # <<< shared: logging
+
+    # >>> shared: bc-init
+    if args.norm_obs:  # the demonstrations' statistics; a constant dimension keeps scale 1
+        agent.obs_mean.copy_(expert_obs.mean(0))
+        agent.obs_std.copy_(torch.where(expert_obs.std(0) > 1e-6, expert_obs.std(0), torch.ones(obs_dim)))
+    optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate)
+    global_step = 0
+    if resume_state:
+        agent.load_state_dict(resume_state["agent"])
+        optimizer.load_state_dict(resume_state["optimizer"])
+        global_step = resume_state["global_step"]
+        print(f"resumed {run_name} at gradient step {global_step}")
+
+    def extra_checkpoint_state():
+        return {}
+    # <<< shared: bc-init
+
+    # >>> shared: checkpointing
+    def save_checkpoint(iteration):
+        """Everything needed to resume, written atomically (an interruption never leaves half a file)."""
+        state = {"run_name": run_name, "global_step": global_step, "iteration": iteration,
+                 "agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "args": vars(args)}
+        state.update(extra_checkpoint_state())
+        tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
+
+    def stop(message):
+        """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
+        writer.close()
+        envs.close()
+        checkpoint = os.path.join(run_dir, "checkpoint.pt")
+        sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
+
+    def on_sigterm(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    if not resume_state:
+        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
+    # <<< shared: checkpointing
+
+    # >>> shared: bc-train
+    start_time = time.time()
+    states = agent.normalize(expert_obs)
+    try:
+        for global_step in range(global_step + 1, args.num_gradient_steps + 1):
+            idx = torch.randint(len(states), (args.batch_size,))
+            loss = agent.loss(states[idx], expert_actions[idx])
+            if not torch.isfinite(loss):
+                stop(f"error: behaviour-cloning loss is {loss.item()} at gradient step {global_step}")
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            if global_step % 1000 == 0:
+                writer.add_scalar("losses/bc_loss", loss.item(), global_step)
+                writer.add_scalar("charts/gradient_steps_per_second", global_step / (time.time() - start_time),
+                                  global_step)
+                save_checkpoint(global_step)
+            if args.eval_every and global_step % args.eval_every == 0 and global_step < args.num_gradient_steps:
+                returns_eval, successes_eval = evaluate_and_log(agent.act, global_step)
+                print(f"gradient step {global_step}: eval return {returns_eval.mean():.1f} ± "
+                      f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}", flush=True)
+    except KeyboardInterrupt:
+        stop("interrupted")
+
+    returns_eval, successes_eval = evaluate_and_log(agent.act, global_step)
+    latencies = action_latencies(agent.act, expert_obs[:1].numpy(), args.latency_batch)
+    for key, value in latencies.items():
+        writer.add_scalar(f"charts/{key}", value, global_step)
+    final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": 0,
+             "gradient_steps": global_step, "return_mean": float(returns_eval.mean()),
+             "return_std": float(returns_eval.std()), "success_rate": float(successes_eval.mean()),
+             "episodes": len(returns_eval), "wall_s": time.time() - start_time, **latencies}
+    with open(os.path.join(run_dir, "final.json"), "w") as f:
+        json.dump(final, f, indent=1)
+    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
+          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}; action latency "
+          + ", ".join(f"{k[len('latency_ms_'):]} {v:.2f} ms" for k, v in latencies.items()))
+    save_checkpoint(global_step)
+    if args.save_model:
+        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
+        save_model(model_path, agent, args)
+        print(f"model saved to {model_path}")
+    envs.close()
+    writer.close()
+    # <<< shared: bc-train

@@ -1,0 +1,114 @@
+"""bc_flow.py and bc_diffusion.py: both clone a two-mode action distribution; end-to-end runs; save/reload."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+import bc_diffusion
+import bc_flow
+from conftest import last_line, run_script
+
+MODULES = {"bc_flow": bc_flow, "bc_diffusion": bc_diffusion}
+
+
+def two_mode_data(n, gen):
+    """1-D state s ~ U(−1, 1); 2-D action at +(0.8, 0.8) with probability 0.7 if s > 0 else 0.3, otherwise at
+    −(0.8, 0.8); std 0.05. The conditional mean lies between the modes, where no action is."""
+    s = torch.rand(n, 1, generator=gen) * 2 - 1
+    p_plus = torch.where(s[:, 0] > 0, 0.7, 0.3)
+    sign = torch.where(torch.rand(n, generator=gen) < p_plus, 1.0, -1.0)
+    return s, sign[:, None] * torch.tensor([0.8, 0.8]) + 0.05 * torch.randn(n, 2, generator=gen)
+
+
+def fit(policy, steps=2500, lr=2e-3):
+    gen = torch.Generator().manual_seed(0)
+    opt = torch.optim.Adam(policy.parameters(), lr=lr)
+    for _ in range(steps):
+        s, a = two_mode_data(256, gen)
+        loss = policy.loss(s, a)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return policy
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    torch.manual_seed(0)
+    flow = fit(bc_flow.FlowPolicy(1, 2, bc_flow.Args(hidden_size=128, depth=3, num_inference_steps=20)))
+    diffusion = fit(bc_diffusion.DiffusionPolicy(1, 2, bc_diffusion.Args(hidden_size=128, depth=3,
+                                                                       num_diffusion_steps=50)))
+    regressor = torch.nn.Sequential(torch.nn.Linear(1, 128), torch.nn.SiLU(), torch.nn.Linear(128, 128),
+                                    torch.nn.SiLU(), torch.nn.Linear(128, 2))
+    opt, gen = torch.optim.Adam(regressor.parameters(), lr=2e-3), torch.Generator().manual_seed(1)
+    for _ in range(2500):
+        s, a = two_mode_data(256, gen)
+        loss = (regressor(s) - a).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return {"flow": flow, "diffusion": diffusion, "regressor": regressor}
+
+
+def mode_fractions(actions):
+    plus = ((actions - 0.8).norm(dim=1) < 0.3).float().mean().item()
+    minus = ((actions + 0.8).norm(dim=1) < 0.3).float().mean().item()
+    return plus, minus
+
+
+@pytest.mark.parametrize("name,kwargs", [("flow", {}), ("diffusion", {}), ("diffusion", {"num_steps": 10})])
+def test_generative_policies_reproduce_both_modes_in_proportion(fitted, name, kwargs):
+    torch.manual_seed(2)
+    for state, expected_plus in ((-0.5, 0.3), (0.5, 0.7)):
+        actions = fitted[name].sample(torch.full((2000, 1), state), **kwargs)
+        plus, minus = mode_fractions(actions)
+        assert plus + minus > 0.9, (name, state, plus, minus)
+        assert abs(plus / (plus + minus) - expected_plus) < 0.12, (name, state, plus, minus)
+
+
+def test_mse_regressor_averages_the_modes(fitted):
+    with torch.no_grad():
+        pred = fitted["regressor"](torch.tensor([[-0.5], [0.5]]))
+    plus, minus = mode_fractions(pred)
+    assert plus == minus == 0.0  # it predicts between the modes, where the data has no action
+    assert torch.allclose(pred, torch.tensor([[-0.32, -0.32], [0.32, 0.32]]), atol=0.15)
+
+
+def test_flow_deterministic_and_one_step_options(fitted):
+    flow = fitted["flow"]
+    s = torch.full((5, 1), 0.5)
+    a1, a2 = flow.sample(s, deterministic=True), flow.sample(s, deterministic=True)
+    assert torch.equal(a1, a2) and torch.allclose(a1, a1[:1].expand(5, -1))
+    one_step = flow.sample(torch.full((500, 1), 0.5), num_steps=1)
+    assert torch.isfinite(one_step).all() and one_step.shape == (500, 2)
+
+
+@pytest.mark.parametrize("script", ["bc_flow.py", "bc_diffusion.py"])
+def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
+    extra = ["--deterministic"] if script == "bc_flow.py" else ["--num-diffusion-steps", "20"]
+    proc = run_script(script, "--env-id", "Hopper-v5", "--demo-path", hopper_demo, "--num-gradient-steps", "2000",
+                      "--eval-every", "1000", "--eval-episodes", "2", "--save-model", "--latency-batch", "8", *extra,
+                      cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = [os.path.join(tmp_path, "runs", d) for d in os.listdir(tmp_path / "runs")]
+    name = script[:-3]
+    assert os.path.basename(run_dir).startswith(f"Hopper-v5__{name}__1__")
+    final = json.load(open(os.path.join(run_dir, "final.json")))
+    assert final["gradient_steps"] == 2000 and final["global_step"] == 0
+    assert final["latency_ms_batch1"] > 0 and final["latency_ms_batch8"] > 0
+    rows = open(os.path.join(run_dir, "eval.csv")).read().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["1000", "2000"]
+    model = os.path.join(run_dir, f"{name}.cleanrl_model")
+    proc = run_script(script, "--env-id", "Hopper-v5", "--eval-checkpoint", model, "--eval-episodes", "2", *extra,
+                      cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    if script == "bc_flow.py":  # deterministic: the reloaded policy scores exactly the same
+        assert f"return {final['return_mean']:.2f}" in proc.stdout
+
+
+def test_missing_demo_is_a_clear_error(tmp_path):
+    proc = run_script("bc_flow.py", "--demo-path", str(tmp_path / "none.npz"), cwd=tmp_path)
+    assert proc.returncode != 0 and last_line(proc.stderr).startswith("error: demonstration file")
