@@ -69,8 +69,8 @@ class Args:
     # --- behaviour cloning ----------------------------------------------------------------------------------
     num_gradient_steps: int = 100_000
     """gradient steps of behaviour cloning (no environment interaction)"""
-    eval_every: int = 10_000
-    """evaluate the policy every this many gradient steps (0: only at the end)"""
+    eval_every: int = 25_000
+    """evaluate the policy every this many gradient steps (0: only at the end; DDPM acting is slow)"""
     batch_size: int = 256
     """demonstration pairs per gradient step"""
     learning_rate: float = 3e-4

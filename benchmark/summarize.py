@@ -61,6 +61,10 @@ def load_record(run_copy):
     return final
 
 
+def fmt_sps(value):
+    return "–" if np.isnan(value) else f"{value:.0f}"
+
+
 def table(records):
     groups = {}
     for r in records:
@@ -70,9 +74,11 @@ def table(records):
              "|---|---|---|---|---|---|---|---|---|"]
     for (env, algo), rs in sorted(groups.items()):
         finals = np.array([r["return_mean"] for r in rs])
-        lines.append(f"| {env} | {algo} | {len(rs)} | {rs[0]['global_step']:,} | {finals.mean():.1f} ± "
+        steps = f"{rs[0]['global_step']:,}" if "gradient_steps" not in rs[0] else \
+            f"0 ({rs[0]['gradient_steps']:,} gradient steps)"
+        lines.append(f"| {env} | {algo} | {len(rs)} | {steps} | {finals.mean():.1f} ± "
                      f"{finals.std():.1f} | {', '.join(f'{v:.0f}' for v in finals)} | {rs[0]['episodes']} | "
-                     f"{np.median([r['sps_median'] for r in rs]):.0f} | "
+                     f"{fmt_sps(np.median([r['sps_median'] for r in rs]))} | "
                      f"{np.median([r['wall_s'] for r in rs]) / 60:.0f} min |")
     return "\n".join(lines) + "\n"
 
@@ -87,13 +93,22 @@ def plot(records, path, title):
     for r in records:
         groups.setdefault(r["exp_name"], []).append(r)
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    offline_only = all("gradient_steps" in r for r in records)
+    online_steps = [s for r in records if "gradient_steps" not in r for s, _ in r["curve"]]
     for algo, rs in sorted(groups.items()):
+        if "gradient_steps" in rs[0] and not offline_only:
+            # Offline methods learn from no environment step: their final score is a flat line here.
+            finals = np.array([r["return_mean"] for r in rs])
+            x = np.array([0, max(online_steps)]) / 1e6
+            ax.plot(x, [finals.mean()] * 2, linestyle="--", label=f"{algo} (offline, final; {len(rs)} seeds)")
+            ax.fill_between(x, finals.mean() - finals.std(), finals.mean() + finals.std(), alpha=0.15)
+            continue
         steps = sorted(set.intersection(*[set(s for s, _ in r["curve"]) for r in rs]))
         values = np.array([[dict(r["curve"])[s] for s in steps] for r in rs])
         mean, std = values.mean(0), values.std(0)
         ax.plot(np.array(steps) / 1e6, mean, label=f"{algo} ({len(rs)} seeds)")
         ax.fill_between(np.array(steps) / 1e6, mean - std, mean + std, alpha=0.25)
-    ax.set_xlabel("environment steps (millions)")
+    ax.set_xlabel("gradient steps (millions)" if offline_only else "environment steps (millions)")
     ax.set_ylabel("evaluation return (mean action, 10 episodes)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
