@@ -617,7 +617,9 @@ if __name__ == "__main__":
     env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
+    raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
     ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
+    terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
     truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
     values = torch.zeros((args.num_steps, args.num_envs))
     # <<< shared: storage
@@ -710,14 +712,17 @@ if __name__ == "__main__":
                 next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
                 rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
                 ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
+                terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
                 truncation_bootstrap[step] = 0.0
+                real_next_obs = next_obs_raw.copy()  # with a finished episode's true last observation
                 if "final_obs" in infos:
+                    done_envs = np.nonzero(infos["_final_obs"])[0]
+                    real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
                     # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
-                    cut = np.nonzero(infos["_final_obs"] & truncations & ~terminations)[0]
+                    cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
                     if len(cut):
-                        final = np.stack(infos["final_obs"][cut])
                         with torch.no_grad():
-                            final_value = agent.get_value(agent.normalize(final)).flatten()
+                            final_value = agent.get_value(agent.normalize(real_next_obs[cut])).flatten()
                         truncation_bootstrap[step, cut] = args.gamma * final_value
                     fi = infos["final_info"]
                     for i in np.nonzero(fi.get("_episode", []))[0]:
@@ -726,6 +731,7 @@ if __name__ == "__main__":
                     for key in ("success", "is_success"):
                         for i in np.nonzero(fi.get("_" + key, []))[0]:
                             writer.add_scalar("charts/success", float(fi[key][i]), global_step)
+                raw_next_obs[step] = torch.as_tensor(real_next_obs, dtype=torch.float32)
             # <<< shared: rollout
 
             # --- FA-OPD teacher: update, then the rollout's reward and action targets --------------------

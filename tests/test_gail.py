@@ -1,0 +1,95 @@
+"""gail_ppo.py: each variant's discriminator learns a separable pair of batches; AIRL's reward; WAIL's
+penalty; VAIL's dual coefficient; every variant end to end."""
+
+import json
+import os
+
+import pytest
+import torch
+
+import gail_ppo as gp
+from conftest import TINY, last_line, run_script
+
+OBS, ACT = 3, 2
+
+
+def fixed_batches(n=256, seed=0):
+    """Expert pairs around +1, agent pairs around −1 (separable), with next states and terminations."""
+    gen = torch.Generator().manual_seed(seed)
+    def pairs(centre):
+        return (centre + 0.3 * torch.randn(n, OBS, generator=gen), centre + 0.3 * torch.randn(n, ACT, generator=gen),
+                centre + 0.3 * torch.randn(n, OBS, generator=gen), torch.zeros(n))
+    return pairs(1.0), pairs(-1.0)
+
+
+def policy():
+    torch.manual_seed(0)
+    return gp.Agent(OBS, ACT, 32, norm_obs=False)
+
+
+@pytest.mark.parametrize("variant", ["gail", "vail", "wail", "airl"])
+def test_discriminator_learns_separable_batches(variant):
+    torch.manual_seed(1)
+    args = gp.Args(variant=variant, disc_hidden_size=64)
+    disc, agent = gp.Discriminator(OBS, ACT, args), policy()
+    opt = torch.optim.Adam(disc.parameters(), lr=1e-3)
+    expert, agent_pairs = fixed_batches()
+    losses = []
+    for _ in range(150):
+        loss, _ = gp.discriminator_loss(disc, agent, expert, agent_pairs, args, vail_beta=0.1)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert sum(losses[-10:]) / 10 < losses[0] - 0.3, losses[::30]
+    r_expert = gp.reward_logit(disc, agent, *expert, args)
+    r_agent = gp.reward_logit(disc, agent, *agent_pairs, args)
+    assert (r_expert.min() > r_agent.max()) or (r_expert > r_agent.median()).float().mean() > 0.98
+
+
+def test_airl_reward_is_f_minus_log_pi():
+    torch.manual_seed(2)
+    args = gp.Args(variant="airl", disc_hidden_size=16, gamma=0.9)
+    disc, agent = gp.Discriminator(OBS, ACT, args), policy()
+    s, a, s_next, term = fixed_batches(8)[0]
+    term = torch.tensor([0.0, 1.0] * 4)
+    with torch.no_grad():
+        f = disc.g(torch.cat([s, a], 1))[:, 0] + 0.9 * (1 - term) * disc.h(s_next)[:, 0] - disc.h(s)[:, 0]
+        log_pi = agent.get_action_and_value(s, a)[1]
+    assert torch.allclose(gp.reward_logit(disc, agent, s, a, s_next, term, args), f - log_pi, atol=1e-6)
+    # At a termination h(s') does not enter: changing s' there changes nothing.
+    moved = s_next.clone()
+    moved[1] += 5.0
+    assert torch.allclose(gp.reward_logit(disc, agent, s, a, moved, term, args)[1],
+                          gp.reward_logit(disc, agent, s, a, s_next, term, args)[1])
+
+
+def test_wail_gradient_penalty_zero_for_1_lipschitz_critic_positive_otherwise():
+    x_e, x_a = torch.randn(64, 5), torch.randn(64, 5)
+    w = torch.randn(5)
+    unit = lambda x: x @ (w / w.norm())           # ‖∇f‖ = 1 everywhere
+    steep = lambda x: x @ (3 * w / w.norm())      # ‖∇f‖ = 3
+    assert gp.gradient_penalty(unit, x_e, x_a).item() < 1e-10
+    assert abs(gp.gradient_penalty(steep, x_e, x_a).item() - 4.0) < 1e-4
+
+
+def test_vail_coefficient_rises_when_kl_exceeds_target():
+    args = gp.Args(variant="vail", vail_info_constraint=0.5, vail_beta_lr=0.1)
+    assert gp.vail_beta_update(1.0, kl=2.0, args=args) == pytest.approx(1.15)
+    assert gp.vail_beta_update(1.0, kl=0.1, args=args) == pytest.approx(0.96)
+    assert gp.vail_beta_update(0.0, kl=0.1, args=args) == 0.0  # the dual variable stays ≥ 0
+
+
+@pytest.mark.parametrize("variant", ["gail", "vail", "wail", "airl"])
+def test_variant_end_to_end(tmp_path, hopper_demo, variant):
+    proc = run_script("gail_ppo.py", "--variant", variant, "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
+                      *TINY, "--total-timesteps", "256", "--eval-every", "0", "--disc-epochs", "2", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = [os.path.join(tmp_path, "runs", d) for d in os.listdir(tmp_path / "runs")]
+    final = json.load(open(os.path.join(run_dir, "final.json")))
+    assert final["exp_name"] == "gail_ppo" and final["global_step"] == 256
+
+
+def test_unknown_variant(tmp_path, hopper_demo):
+    proc = run_script("gail_ppo.py", "--variant", "bcgan", "--demo-path", hopper_demo, cwd=tmp_path)
+    assert proc.returncode != 0 and "--variant 'bcgan' is not one of" in last_line(proc.stderr)
