@@ -1,0 +1,754 @@
+"""DRAIL with PPO: a diffusion-model discriminator for adversarial imitation (SPEC §5).
+
+Paper: DRAIL, "Diffusion-Reward Adversarial Imitation Learning" (Lai et al. 2024); FA-OPD's strongest
+baseline (../shared/paper/fa-opd.tex). A class-conditional DDPM ε-network over the joint x = (s_norm, a),
+c ∈ {1 expert, 0 agent}; its single-step denoising losses L⁺ = L(x | 1), L⁻ = L(x | 0) give
+D = sigmoid(L⁻ − L⁺), trained with BCE; PPO maximises the logit reward L⁻ − L⁺. Everything else is
+faopd_ppo.py's code word for word, so that `diff faopd_ppo.py drail_ppo.py` shows only the discriminator.
+
+    python drail_ppo.py --env-id Hopper-v5
+"""
+
+import csv
+import json
+import os
+import random
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+import torch.optim as optim
+import tyro
+from torch.distributions.normal import Normal
+from torch.utils.tensorboard import SummaryWriter
+
+
+# >>> shared: args-plumbing
+@dataclass
+class Args:
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=True`"""
+    cuda: bool = False
+    """if toggled, cuda will be used when available"""
+    num_threads: int = 1
+    """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
+    track: bool = False
+    """if toggled, this experiment will be tracked with Weights and Biases"""
+    wandb_project_name: str = "fa-opd"
+    """the wandb's project name"""
+    wandb_entity: Optional[str] = None
+    """the entity (team) of wandb's project"""
+    capture_video: bool = False
+    """whether to capture videos of the agent performances (check out `videos` folder); needs moviepy"""
+    save_model: bool = False
+    """whether to save the final model (with its observation normaliser) into the run folder"""
+    eval_checkpoint: Optional[str] = None
+    """if set, load this saved model, evaluate it for `eval_episodes` episodes, and exit"""
+    resume: Optional[str] = None
+    """resume an interrupted run from its `checkpoint.pt`"""
+    env_id: str = "Hopper-v5"
+    """the id of the environment (any continuous-action gymnasium id, or `module:EnvId`)"""
+    env_kwargs: str = "{}"
+    """JSON dict of keyword arguments for `gym.make`"""
+    demo_path: Optional[str] = None
+    """expert demonstration file (.npz, README 'Demonstration file format'); default demos/{env}_1traj.npz"""
+    eval_episodes: int = 10
+    """number of evaluation episodes (fresh episodes on separate envs)"""
+    latency_batch: int = 32
+    """batch size N of the batch-N action-latency measurement written to final.json (batch 1 always)"""
+    # <<< shared: args-plumbing
+
+    # >>> shared: args-online
+    total_timesteps: int = 1_000_000
+    """total timesteps of the experiments"""
+    eval_every: int = 50_000
+    """evaluate the policy every this many env steps (0: only at the end)"""
+    eval_stochastic: bool = False
+    """evaluate with sampled actions instead of the mean action"""
+    # <<< shared: args-online
+
+    # >>> shared: args-ppo
+    num_envs: int = 32
+    """the number of parallel game environments (reference: 32)"""
+    num_steps: int = 128
+    """the number of steps to run in each environment per policy rollout (reference: 128 locomotion)"""
+    learning_rate: float = 1e-4
+    """the learning rate of the student optimizer (paper: student_lr 1e-4)"""
+    adam_eps: float = 1e-5
+    """Adam epsilon (reference: 1e-12; CleanRL: 1e-5)"""
+    anneal_lr: bool = True
+    """Toggle learning rate annealing for policy and value networks"""
+    gamma: float = 0.99
+    """the discount factor gamma"""
+    gae_lambda: float = 0.95
+    """the lambda for the general advantage estimation"""
+    num_minibatches: int = 32
+    """the number of mini-batches"""
+    update_epochs: int = 10
+    """the K epochs to update the policy"""
+    norm_adv: bool = True
+    """Toggles advantages normalization"""
+    clip_coef: float = 0.2
+    """the surrogate clipping coefficient"""
+    clip_vloss: bool = True
+    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    ent_coef: float = 0.001
+    """coefficient of the entropy (reference: 0.001)"""
+    vf_coef: float = 0.5
+    """coefficient of the value function"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for the gradient clipping"""
+    target_kl: Optional[float] = None
+    """the target KL divergence threshold"""
+    hidden_size: int = 256
+    """width of the student's actor and critic (2 tanh layers; reference: 256)"""
+    norm_obs: bool = True
+    """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
+    # <<< shared: args-ppo
+
+    # --- DRAIL: diffusion-model discriminator (SPEC §5) -----------------------------------------------------
+    diffusion_steps: int = 1000
+    """T of the DDPM schedule over the joint (s, a)"""
+    beta_start: float = 1e-4
+    """first β of the linear DDPM schedule"""
+    beta_end: float = 0.02
+    """last β of the linear DDPM schedule"""
+    disc_hidden_size: int = 256
+    """width of the ε-network's hidden layers"""
+    disc_depth: int = 4
+    """hidden layers of the ε-network"""
+    time_embed_dim: int = 16
+    """size of the sinusoidal embedding of the diffusion step"""
+    disc_lr: float = 1e-4
+    """learning rate of the diffusion discriminator"""
+    disc_batch_size: int = 256
+    """discriminator minibatch (expert and agent pairs each)"""
+    disc_epochs: int = 5
+    """passes over min(expert, agent) pairs per discriminator update"""
+    reward_update_freq: int = 1
+    """update the discriminator every this many PPO iterations"""
+    num_samples: int = 1
+    """(k, ε) draws per pair for the reward's denoising losses (DRAIL: 1, a single-step estimate)"""
+    norm_init_from_demos: bool = True
+    """start the running observation statistics from the expert states (as faopd_ppo.py)"""
+    logit_clip: float = 5.0
+    """clip the reward logit L⁻ − L⁺ to ±logit_clip before the offset (0: none)"""
+    reward_offset: float = 5.0
+    """constant added to every reward; with --logit-clip equal to it a clearly non-expert pair earns 0, what
+    dying earns (README 'survival bias'); 0 with --logit-clip 0 is DRAIL's signed logit reward"""
+    reward_norm: bool = False
+    """divide rewards by the running std of the discounted return"""
+    reward_clip: float = 0.0
+    """clip |reward| to this value after offset/normalisation (0: no clip)"""
+
+    # >>> shared: args-derived
+    batch_size: int = 0
+    """the batch size (computed in runtime)"""
+    minibatch_size: int = 0
+    """the mini-batch size (computed in runtime)"""
+    num_iterations: int = 0
+    """the number of iterations (computed in runtime)"""
+    # <<< shared: args-derived
+
+
+# >>> shared: make-env
+def make_env(env_id, env_kwargs, idx, capture_video, run_name):
+    """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
+    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    its finite bounds."""
+
+    def thunk():
+        if capture_video and idx == 0:
+            env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+            env = gym.wrappers.RecordVideo(env, f"videos/{run_name}")
+        else:
+            env = gym.make(env_id, **env_kwargs)
+        if isinstance(env.observation_space, gym.spaces.Dict):
+            env = gym.wrappers.FlattenObservation(env)
+        env = gym.wrappers.RecordEpisodeStatistics(env)
+        return env
+
+    return thunk
+
+
+def make_vector_env(args, num_envs, run_name, capture_video=False):
+    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    the observation returned with it already belongs to the next episode, so no transition spans two."""
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+        envs = gym.vector.SyncVectorEnv(
+            [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
+            autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
+                 f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
+    if not isinstance(envs.single_action_space, gym.spaces.Box):
+        sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
+                 "these scripts need continuous (Box) actions")
+    return envs
+# <<< shared: make-env
+
+
+# >>> shared: demonstrations
+def load_demonstrations(path, obs_dim, act_dim):
+    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+    if not os.path.isfile(path):
+        sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
+                 f"--env-id <env>` or pass --demo-path")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            demo = {k: data[k] for k in data.files}
+        metadata = json.loads(str(demo.get("metadata", "{}")))
+    except Exception as e:  # zip, pickle or JSON errors all mean the same thing to the user
+        sys.exit(f"error: demonstration file {path!r} is malformed ({type(e).__name__}: {e}); re-create it with "
+                 "collect_experts.py")
+    missing = [k for k in ("observations", "actions") if k not in demo]
+    if missing:
+        sys.exit(f"error: demonstration file {path!r} lacks {missing}; re-create it with collect_experts.py")
+    obs, act = demo["observations"], demo["actions"]
+    if obs.ndim != 2 or act.ndim != 2 or len(obs) != len(act) or len(obs) == 0:
+        sys.exit(f"error: demonstration file {path!r} has observations {obs.shape} and actions {act.shape}; "
+                 "expected (N, obs_dim) and (N, act_dim) with the same N > 0")
+    if obs.shape[1] != obs_dim or act.shape[1] != act_dim:
+        sys.exit(f"error: demonstrations {path!r} have obs/action dims {obs.shape[1]}/{act.shape[1]} but the env "
+                 f"has {obs_dim}/{act_dim}; pass the demo file made for this --env-id (metadata says "
+                 f"{metadata.get('env_id', 'unknown')})")
+    if not (np.isfinite(obs).all() and np.isfinite(act).all()):
+        sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    return demo, metadata
+# <<< shared: demonstrations
+
+
+# >>> shared: evaluation
+def evaluate(act, args, num_episodes, seed):
+    """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
+    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    envs = make_vector_env(args, num_episodes, "eval")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    obs, _ = envs.reset(seed=seed)
+    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    running = np.ones(num_episodes, dtype=bool)
+    while running.any():
+        obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
+        returns += reward * running
+        for key in ("success", "is_success"):
+            if key in infos:
+                successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
+            if "final_info" in infos and key in infos["final_info"]:
+                successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
+        running &= ~(term | trunc)
+    envs.close()
+    return returns, successes
+# <<< shared: evaluation
+
+
+# >>> shared: latency
+def action_latencies(act, raw_obs, batch):
+    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
+    out = {}
+    for n in (1, batch):
+        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
+        act(obs)  # warm-up
+        times = []
+        for _ in range(50):
+            start = time.perf_counter()
+            act(obs)
+            times.append(time.perf_counter() - start)
+        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
+    return out
+# <<< shared: latency
+
+
+# >>> shared: ppo-agent
+def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
+    torch.nn.init.orthogonal_(layer.weight, std)
+    torch.nn.init.constant_(layer.bias, bias_const)
+    return layer
+
+
+class RunningMeanStd(nn.Module):
+    """Running observation mean/var (parallel Welford); a module so the statistics save with the model."""
+
+    def __init__(self, shape, epsilon=1e-4, clip=10.0):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(epsilon, dtype=torch.float64))
+        self.clip = clip
+
+    def update(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        batch_mean, batch_var, batch_count = x.mean(0), x.var(0, unbiased=False), x.shape[0]
+        delta, tot = batch_mean - self.mean, self.count + batch_count
+        self.mean += delta * batch_count / tot
+        m2 = self.var * self.count + batch_var * batch_count + delta**2 * self.count * batch_count / tot
+        self.var.copy_(m2 / tot)
+        self.count.copy_(tot)
+
+    def forward(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -self.clip, self.clip).float()
+
+
+class Agent(nn.Module):
+    """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std initialised to 0."""
+
+    def __init__(self, obs_dim, act_dim, hidden, norm_obs=True):
+        super().__init__()
+        self.obs_rms = RunningMeanStd(obs_dim)
+        self.norm_obs = norm_obs
+        self.critic = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, 1), std=1.0),
+        )
+        self.actor_mean = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
+            layer_init(nn.Linear(hidden, act_dim), std=0.01),
+        )
+        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+
+    def normalize(self, raw_obs):
+        """Raw observations → the student's (and the teacher's) input; never updates the statistics."""
+        return self.obs_rms(raw_obs) if self.norm_obs else torch.as_tensor(raw_obs, dtype=torch.float32)
+
+    def act(self, raw_obs, stochastic=False):
+        """Deployment: raw observations (batch) → actions (numpy), mean action unless `stochastic`."""
+        with torch.no_grad():
+            x = self.normalize(raw_obs)
+            action = self.get_action_and_value(x)[0] if stochastic else self.actor_mean(x)
+        return action.numpy()
+
+    def get_value(self, x):
+        return self.critic(x)
+
+    def get_action_and_value(self, x, action=None):
+        action_mean = self.actor_mean(x)
+        action_std = torch.exp(self.actor_logstd.expand_as(action_mean))
+        probs = Normal(action_mean, action_std)
+        if action is None:
+            action = probs.sample()
+        return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
+
+
+def save_model(path, agent, args):
+    """The student with its observation normaliser (`obs_rms.*` in the state dict) and its sizes."""
+    torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features,
+                "act_dim": agent.actor_logstd.shape[1], "args": vars(args)}, path)
+
+
+def load_model(path, args):
+    ck = torch.load(path, weights_only=False, map_location="cpu")
+    agent = Agent(ck["obs_dim"], ck["act_dim"], ck["args"]["hidden_size"], ck["args"]["norm_obs"])
+    agent.load_state_dict(ck["agent"])
+    return agent
+# <<< shared: ppo-agent
+
+
+# --- DRAIL's diffusion discriminator ------------------------------------------------------------------------
+def time_embedding(t, dim):
+    """Sinusoidal features of the normalised diffusion step t = k / T ∈ [0, 1]."""
+    freqs = torch.exp(torch.linspace(0.0, np.log(1000.0), dim // 2))
+    angles = t[:, None] * freqs[None] * np.pi
+    return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
+
+
+class DiffusionDiscriminator(nn.Module):
+    """Label-conditioned DDPM ε-network ε_θ(x_k, k | c) over the joint x = (s_norm, a), c ∈ {1 expert, 0 agent}."""
+
+    def __init__(self, x_dim, args):
+        super().__init__()
+        self.T, self.time_dim = args.diffusion_steps, args.time_embed_dim
+        self.register_buffer("alpha_bars", torch.cumprod(1 - torch.linspace(args.beta_start, args.beta_end,
+                                                                              args.diffusion_steps), 0))
+        layers, d = [], x_dim + 2 * (args.time_embed_dim // 2) + 2
+        for _ in range(args.disc_depth):
+            layers += [nn.Linear(d, args.disc_hidden_size), nn.SiLU()]
+            d = args.disc_hidden_size
+        self.net = nn.Sequential(*layers, nn.Linear(d, x_dim))
+
+    def forward(self, x_k, k, c):
+        label = F.one_hot(c.long(), 2).float()
+        return self.net(torch.cat([x_k, time_embedding(k.float() / self.T, self.time_dim), label], 1))
+
+
+def denoising_losses(model, x, num_samples):
+    """Per-pair DDPM losses L(x | c) = E_k,ε ‖ε − ε_θ(sqrt(ᾱ_k)·x + sqrt(1 − ᾱ_k)·ε, k | c)‖² (mean over
+    dimensions) for c = 0 and c = 1, with the same (k, ε) draws for both labels, in one batched pass."""
+    B, S = len(x), num_samples
+    rows = x.repeat_interleave(S, dim=0)
+    k = torch.randint(model.T, (B * S,))
+    eps = torch.randn_like(rows)
+    ab = model.alpha_bars[k][:, None]
+    x_k = ab.sqrt() * rows + (1 - ab).sqrt() * eps
+    c = torch.arange(2).repeat_interleave(B * S)
+    err = (model(x_k.repeat(2, 1), k.repeat(2), c) - eps.repeat(2, 1)).pow(2).mean(1)
+    losses = err.view(2, B, S).mean(2)
+    return losses[0], losses[1]
+
+
+def drail_logit(model, x, num_samples):
+    """logit of D = exp(−L⁺) / (exp(−L⁺) + exp(−L⁻)) = sigmoid(L⁻ − L⁺), L⁺ = L(x | expert), L⁻ = L(x | agent);
+    also DRAIL's reward log D − log(1 − D)."""
+    loss_agent, loss_expert = denoising_losses(model, x, num_samples)
+    return loss_agent - loss_expert
+
+
+def discriminator_loss(model, x_expert, x_agent):
+    """BCE of D: expert pairs → 1, agent pairs → 0 (one pass for both batches)."""
+    logit = drail_logit(model, torch.cat([x_expert, x_agent]), 1)
+    logit_e, logit_a = logit[:len(x_expert)], logit[len(x_expert):]
+    loss = (F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))
+            + F.binary_cross_entropy_with_logits(logit_a, torch.zeros_like(logit_a)))
+    return loss, {"bce": loss.item(), "D_expert": torch.sigmoid(logit_e).mean().item(),
+                  "D_agent": torch.sigmoid(logit_a).mean().item()}
+
+
+def check_args(args):
+    if args.diffusion_steps < 1 or args.num_samples < 1:
+        sys.exit("error: --diffusion-steps and --num-samples must be >= 1")
+
+
+if __name__ == "__main__":
+    # >>> shared: setup
+    args = tyro.cli(Args)
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(args.num_threads)
+    if args.capture_video:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering
+    safe_env = args.env_id.replace(":", "_").replace("/", "_")
+
+    if args.eval_checkpoint:
+        agent = load_model(args.eval_checkpoint, args)
+        returns, successes = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
+                                      seed=args.seed + 10_000)
+        print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
+              f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
+        sys.exit(0)
+
+    run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    envs = make_vector_env(args, args.num_envs, run_name, args.capture_video)
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
+    action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
+    # <<< shared: setup
+    check_args(args)
+    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}_1traj.npz")
+    demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
+    expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
+    expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
+    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
+
+    # >>> shared: logging
+    resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
+    if resume_state:
+        run_name = resume_state["run_name"]
+    run_dir = os.path.join("runs", run_name)
+    if args.track:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
+                   config=vars(args), name=run_name, monitor_gym=True, save_code=True)
+    writer = SummaryWriter(run_dir)
+    writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
+        f"|{key}|{value}|" for key, value in vars(args).items()))
+    eval_csv = os.path.join(run_dir, "eval.csv")
+    if not os.path.exists(eval_csv):
+        with open(eval_csv, "w") as f:
+            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+
+    def evaluate_and_log(act, global_step):
+        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
+        returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
+        writer.add_scalar("eval/return", returns.mean(), global_step)
+        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+        with open(eval_csv, "a") as f:
+            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
+                    f"{len(returns)},{time.time() - start_time:.1f}\n")
+        return returns, successes
+    # <<< shared: logging
+
+    agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
+    optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
+    disc = DiffusionDiscriminator(obs_dim + act_dim, args)
+    disc_optimizer = optim.Adam(disc.parameters(), lr=args.disc_lr)
+    return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
+    discounted_return = np.zeros(args.num_envs)
+
+    # >>> shared: storage
+    obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
+    raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
+    actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
+    logprobs = torch.zeros((args.num_steps, args.num_envs))
+    rewards = torch.zeros((args.num_steps, args.num_envs))
+    raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
+    ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
+    terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
+    truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
+    values = torch.zeros((args.num_steps, args.num_envs))
+    # <<< shared: storage
+
+    global_step, start_iteration = 0, 1
+    if args.norm_init_from_demos and args.norm_obs and not resume_state:
+        agent.obs_rms.update(expert_obs)
+    if resume_state:
+        agent.load_state_dict(resume_state["agent"])
+        optimizer.load_state_dict(resume_state["optimizer"])
+        disc.load_state_dict(resume_state["disc"])
+        disc_optimizer.load_state_dict(resume_state["disc_optimizer"])
+        return_rms.load_state_dict(resume_state["return_rms"])
+        global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1
+        print(f"resumed {run_name} at step {global_step}")
+
+    def extra_checkpoint_state():
+        return {"disc": disc.state_dict(), "disc_optimizer": disc_optimizer.state_dict(),
+                "return_rms": return_rms.state_dict()}
+
+    # >>> shared: checkpointing
+    def save_checkpoint(iteration):
+        """Everything needed to resume, written atomically (an interruption never leaves half a file)."""
+        state = {"run_name": run_name, "global_step": global_step, "iteration": iteration,
+                 "agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "args": vars(args)}
+        state.update(extra_checkpoint_state())
+        tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
+
+    def stop(message):
+        """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
+        writer.close()
+        envs.close()
+        checkpoint = os.path.join(run_dir, "checkpoint.pt")
+        sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
+
+    def on_sigterm(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    if not resume_state:
+        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
+    # <<< shared: checkpointing
+
+    def extra_policy_loss(mb_inds):
+        return 0.0
+
+    # >>> shared: rollout
+    start_time, time_outside_training = time.time(), 0.0
+    steps_at_start, best_eval_score = global_step, -np.inf
+    next_obs_raw, _ = envs.reset(seed=args.seed + global_step)
+    iteration = start_iteration
+    try:
+        for iteration in range(start_iteration, args.num_iterations + 1):
+            if args.anneal_lr:
+                frac = 1.0 - (iteration - 1.0) / args.num_iterations
+                optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+
+            for step in range(0, args.num_steps):
+                global_step += args.num_envs
+                if args.norm_obs:
+                    agent.obs_rms.update(next_obs_raw)
+                raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
+                obs[step] = agent.normalize(next_obs_raw)
+                with torch.no_grad():
+                    action, logprob, _, value = agent.get_action_and_value(obs[step])
+                    values[step] = value.flatten()
+                actions[step], logprobs[step] = action, logprob
+                env_action = np.clip(action.numpy(), action_low, action_high)
+                env_actions[step] = torch.as_tensor(env_action)
+                next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
+                rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
+                ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
+                terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
+                truncation_bootstrap[step] = 0.0
+                real_next_obs = next_obs_raw.copy()  # with a finished episode's true last observation
+                if "final_obs" in infos:
+                    done_envs = np.nonzero(infos["_final_obs"])[0]
+                    real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
+                    # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
+                    cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
+                    if len(cut):
+                        with torch.no_grad():
+                            final_value = agent.get_value(agent.normalize(real_next_obs[cut])).flatten()
+                        truncation_bootstrap[step, cut] = args.gamma * final_value
+                    fi = infos["final_info"]
+                    for i in np.nonzero(fi.get("_episode", []))[0]:
+                        writer.add_scalar("charts/episodic_return", fi["episode"]["r"][i], global_step)
+                        writer.add_scalar("charts/episodic_length", fi["episode"]["l"][i], global_step)
+                    for key in ("success", "is_success"):
+                        for i in np.nonzero(fi.get("_" + key, []))[0]:
+                            writer.add_scalar("charts/success", float(fi[key][i]), global_step)
+                raw_next_obs[step] = torch.as_tensor(real_next_obs, dtype=torch.float32)
+            # <<< shared: rollout
+
+            # --- diffusion discriminator: update, then the rollout's reward ---------------------------
+            disc_start = time.time()
+            x_agent = torch.cat([agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim)], 1)
+            if (iteration - 1) % args.reward_update_freq == 0:
+                # Expert states go through the student's normaliser, without updating it (SPEC §6).
+                x_expert = torch.cat([agent.normalize(expert_obs), expert_actions], 1)
+                mb = min(args.disc_batch_size, len(x_expert), len(x_agent))
+                for _ in range(args.disc_epochs):
+                    perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent))
+                    for j in range(min(len(x_expert), len(x_agent)) // mb):
+                        sl = slice(j * mb, (j + 1) * mb)
+                        d_loss, d_stats = discriminator_loss(disc, x_expert[perm_e[sl]], x_agent[perm_a[sl]])
+                        if not torch.isfinite(d_loss):
+                            stop(f"error: discriminator loss is {d_loss.item()} at step {global_step}")
+                        disc_optimizer.zero_grad()
+                        d_loss.backward()
+                        disc_optimizer.step()
+                for key, value in d_stats.items():
+                    writer.add_scalar(f"teacher/{key}", value, global_step)
+                writer.add_scalar("teacher/loss", d_loss.item(), global_step)
+            # Reward of the whole rollout with the discriminator as it is after its update (SPEC §6).
+            with torch.no_grad():
+                learned_reward = drail_logit(disc, x_agent, args.num_samples)
+            if args.logit_clip > 0:
+                learned_reward = learned_reward.clamp(-args.logit_clip, args.logit_clip)
+            learned_reward = learned_reward + args.reward_offset
+            writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
+            writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
+            rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
+            # >>> shared: reward-scaling
+            if args.reward_norm:
+                for step in range(args.num_steps):
+                    discounted_return = discounted_return * args.gamma + rewards[step].numpy()
+                    return_rms.update(discounted_return)
+                    discounted_return *= 1.0 - ends[step].numpy()
+                rewards /= torch.sqrt(return_rms.var.float() + 1e-8)
+            if args.reward_clip > 0:
+                rewards.clamp_(-args.reward_clip, args.reward_clip)
+            # <<< shared: reward-scaling
+            writer.add_scalar("teacher/seconds_per_iteration", time.time() - disc_start, global_step)
+
+            # >>> shared: gae
+            with torch.no_grad():
+                next_value = agent.get_value(agent.normalize(next_obs_raw)).reshape(1, -1)
+                advantages = torch.zeros_like(rewards)
+                lastgaelam = 0
+                for t in reversed(range(args.num_steps)):
+                    nextvalues = next_value if t == args.num_steps - 1 else values[t + 1]
+                    nextnonterminal = 1.0 - ends[t]
+                    delta = (rewards[t] + truncation_bootstrap[t] + args.gamma * nextvalues * nextnonterminal
+                             - values[t])
+                    advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+                returns = advantages + values
+
+            b_obs = obs.reshape((-1, obs_dim))
+            b_logprobs = logprobs.reshape(-1)
+            b_actions = actions.reshape((-1, act_dim))
+            b_advantages = advantages.reshape(-1)
+            b_returns = returns.reshape(-1)
+            b_values = values.reshape(-1)
+            # <<< shared: gae
+
+            # >>> shared: ppo-update
+            b_inds = np.arange(args.batch_size)
+            clipfracs = []
+            for epoch in range(args.update_epochs):
+                np.random.shuffle(b_inds)
+                for start in range(0, args.batch_size, args.minibatch_size):
+                    mb_inds = b_inds[start:start + args.minibatch_size]
+                    _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
+                    logratio = newlogprob - b_logprobs[mb_inds]
+                    ratio = logratio.exp()
+                    with torch.no_grad():
+                        old_approx_kl = (-logratio).mean()
+                        approx_kl = ((ratio - 1) - logratio).mean()
+                        clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                    mb_advantages = b_advantages[mb_inds]
+                    if args.norm_adv:
+                        mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+                    pg_loss1 = -mb_advantages * ratio
+                    pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                    pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                    newvalue = newvalue.view(-1)
+                    if args.clip_vloss:
+                        v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
+                        v_clipped = b_values[mb_inds] + torch.clamp(newvalue - b_values[mb_inds],
+                                                                    -args.clip_coef, args.clip_coef)
+                        v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
+                        v_loss = 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
+                    else:
+                        v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+                    entropy_loss = entropy.mean()
+                    loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                    loss = loss + extra_policy_loss(mb_inds)
+                    if not torch.isfinite(loss):
+                        stop(f"error: PPO loss is {loss.item()} at step {global_step}")
+                    optimizer.zero_grad()
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                    optimizer.step()
+                if args.target_kl is not None and approx_kl > args.target_kl:
+                    break
+
+            y_pred, y_true = b_values.numpy(), b_returns.numpy()
+            var_y = np.var(y_true)
+            explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+            # <<< shared: ppo-update
+
+            # >>> shared: iteration-logging
+            writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+            writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
+            writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
+            writer.add_scalar("losses/entropy", entropy_loss.item(), global_step)
+            writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+            writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+            writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+            writer.add_scalar("losses/explained_variance", explained_var, global_step)
+            sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
+            writer.add_scalar("charts/SPS", sps, global_step)
+
+            last_iteration = iteration == args.num_iterations
+            if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
+                    and not last_iteration):
+                eval_start = time.time()
+                returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic),
+                                                                global_step)
+                print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
+                      f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
+                if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
+                    best_eval_score = returns_eval.mean() + successes_eval.mean() * 1e6  # success first
+                    save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
+                time_outside_training += time.time() - eval_start
+            save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
+    except KeyboardInterrupt:
+        stop("interrupted")
+
+    returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
+    final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
+             "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
+             "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
+             "wall_s": time.time() - start_time,
+             **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
+    with open(os.path.join(run_dir, "final.json"), "w") as f:
+        json.dump(final, f, indent=1)
+    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
+          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}, SPS {sps}")
+    if args.save_model:
+        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
+        save_model(model_path, agent, args)
+        print(f"model saved to {model_path}")
+    envs.close()
+    writer.close()
+    # <<< shared: iteration-logging
