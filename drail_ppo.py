@@ -9,7 +9,6 @@ faopd_ppo.py's code word for word, so that `diff faopd_ppo.py drail_ppo.py` show
     python drail_ppo.py --env-id Hopper-v5
 """
 
-import csv
 import json
 import os
 import random

@@ -14,7 +14,6 @@ Only the MLP student is deployed.
     python faopd_ppo.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/faopd_ppo.cleanrl_model
 """
 
-import csv
 import json
 import os
 import random

@@ -10,7 +10,6 @@ else (PPO, rollout, evaluation, logging, checkpoints) is faopd_ppo.py's code wor
     python gail_ppo.py --env-id Hopper-v5 --variant airl
 """
 
-import csv
 import json
 import os
 import random

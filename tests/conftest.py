@@ -1,6 +1,5 @@
 """Shared helpers: run a top-level script in a subprocess, and make small demonstration files."""
 
-import json
 import os
 import subprocess
 import sys

@@ -1,6 +1,5 @@
 """The math of faopd_ppo.py: Dist estimator, D, the reward identity, inpainting, a two-mode teacher."""
 
-import numpy as np
 import pytest
 import torch
 

@@ -5,10 +5,9 @@ import json
 import os
 
 import numpy as np
-import pytest
 import torch
 
-from conftest import ROOT, TINY, last_line, run_script, write_random_demos
+from conftest import TINY, last_line, run_script, write_random_demos
 
 FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5"]
 
