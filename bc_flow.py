@@ -68,7 +68,7 @@ class Args:
     """batch size N of the batch-N action-latency measurement written to final.json (batch 1 always)"""
     # <<< shared: args-plumbing
     # --- behaviour cloning ----------------------------------------------------------------------------------
-    num_gradient_steps: int = 100_000
+    num_gradient_steps: int = 50_000
     """gradient steps of behaviour cloning (no environment interaction)"""
     eval_every: int = 10_000
     """evaluate the policy every this many gradient steps (0: only at the end)"""

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # FP (bc_flow.py) and DP (bc_diffusion.py) on Hopper-v5 and Walker2d-v5 with the shipped 1-trajectory
-# demonstrations, 100k gradient steps, 3 seeds, default settings; two runs at a time (2 cores).
+# demonstrations, 50k gradient steps (the default), 3 seeds, default settings; two runs at a time (2 cores).
 # Usage: benchmark/bc_1traj.sh Hopper-v5 [Walker2d-v5 ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -9,5 +9,5 @@ for seed in 1 2 3; do
         --exp-name faopd_ppo > "runs/hopper_1M_seed$seed.log" 2>&1 &
 done
 wait
-$PY benchmark/summarize.py --study hopper_1M --runs 'runs/Hopper-v5__faopd_ppo__*' \
+$PY benchmark/summarize.py --study hopper_1M --runs 'runs/Hopper-v5__faopd_ppo__*' --min-steps 999424 \
     --title "FA-OPD, Hopper-v5, 1 expert trajectory (3 seeds)"

@@ -122,6 +122,8 @@ if __name__ == "__main__":
     parser.add_argument("--study", required=True, help="name of the folder under benchmark/results/")
     parser.add_argument("--runs", action="append", default=[], help="glob of run folders (repeatable)")
     parser.add_argument("--title", default=None, help="plot title")
+    parser.add_argument("--min-steps", type=int, default=0,
+                        help="ignore runs whose final env step (or gradient step) count is below this")
     args = parser.parse_args()
     out_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", args.study)
     os.makedirs(out_dir, exist_ok=True)
@@ -132,6 +134,7 @@ if __name__ == "__main__":
     for d in sorted(glob.glob(os.path.join(out_dir, "*", "final.json"))):
         if os.path.basename(os.path.dirname(d)) not in copied:
             records.append(load_record(os.path.dirname(d)))
+    records = [r for r in records if max(r["global_step"], r.get("gradient_steps", 0)) >= args.min_steps]
     if not records:
         raise SystemExit("error: no finished runs matched --runs and none are in the study folder")
     with open(os.path.join(out_dir, "table.md"), "w") as f:
