@@ -109,7 +109,7 @@ def plot(records, path, title):
         ax.plot(np.array(steps) / 1e6, mean, label=f"{algo} ({len(rs)} seeds)")
         ax.fill_between(np.array(steps) / 1e6, mean - std, mean + std, alpha=0.25)
     ax.set_xlabel("gradient steps (millions)" if offline_only else "environment steps (millions)")
-    ax.set_ylabel("evaluation return (mean action, 10 episodes)")
+    ax.set_ylabel(f"evaluation return ({records[0]['episodes']} episodes)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
