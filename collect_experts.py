@@ -132,6 +132,8 @@ class Args:
     """width of the student's actor and critic (2 tanh layers; reference: 256)"""
     norm_obs: bool = True
     """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
+    timeout_terminal: bool = False
+    """treat time-limit truncations as terminal, without bootstrapping (the reference on locomotion; biased)"""
     # <<< shared: args-ppo
     # SAC (Haarnoja et al. 2018, CleanRL defaults)
     buffer_size: int = 1_000_000
@@ -702,7 +704,7 @@ def train_ppo(args, envs, run_name, expert_path):
                     real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
                     # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
                     cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
-                    if len(cut):
+                    if len(cut) and not args.timeout_terminal:
                         with torch.no_grad():
                             final_value = agent.get_value(agent.normalize(real_next_obs[cut])).flatten()
                         truncation_bootstrap[step, cut] = args.gamma * final_value
