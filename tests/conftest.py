@@ -39,6 +39,11 @@ def write_random_demos(path, env_id, num_episodes=2, seed=0, max_steps=200):
                                                     "command": "tests/conftest.py"})
 
 
+def run_dirs(cwd):
+    """The run folders a script wrote under cwd/runs, sorted."""
+    return sorted(os.path.join(cwd, "runs", d) for d in os.listdir(os.path.join(cwd, "runs")))
+
+
 def last_line(text):
     lines = [l for l in text.strip().splitlines() if l.strip()]
     return lines[-1] if lines else ""

@@ -8,7 +8,7 @@ import torch
 
 import bc_diffusion
 import bc_flow
-from conftest import last_line, run_script
+from conftest import last_line, run_dirs, run_script
 
 MODULES = {"bc_flow": bc_flow, "bc_diffusion": bc_diffusion}
 
@@ -92,7 +92,7 @@ def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
                       "--eval-every", "1000", "--eval-episodes", "2", "--save-model", "--latency-batch", "8", *extra,
                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    (run_dir,) = [os.path.join(tmp_path, "runs", d) for d in os.listdir(tmp_path / "runs")]
+    (run_dir,) = run_dirs(tmp_path)
     name = script[:-3]
     assert os.path.basename(run_dir).startswith(f"Hopper-v5__{name}__1__")
     final = json.load(open(os.path.join(run_dir, "final.json")))

@@ -6,7 +6,7 @@ import os
 import torch
 
 import drail_ppo as dr
-from conftest import TINY, run_script
+from conftest import TINY, run_dirs, run_script
 
 
 def test_d_is_softmax_of_negative_denoising_losses_and_reward_is_its_logit():
@@ -47,5 +47,5 @@ def test_end_to_end(tmp_path, hopper_demo):
     proc = run_script("drail_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY,
                       "--total-timesteps", "256", "--eval-every", "0", "--disc-epochs", "2", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    (run_dir,) = [os.path.join(tmp_path, "runs", d) for d in os.listdir(tmp_path / "runs")]
+    (run_dir,) = run_dirs(tmp_path)
     assert json.load(open(os.path.join(run_dir, "final.json")))["exp_name"] == "drail_ppo"

@@ -7,13 +7,9 @@ import os
 import numpy as np
 import torch
 
-from conftest import TINY, last_line, run_script, write_random_demos
+from conftest import TINY, last_line, run_dirs, run_script, write_random_demos
 
 FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5"]
-
-
-def run_dirs(cwd):
-    return sorted(os.path.join(cwd, "runs", d) for d in os.listdir(os.path.join(cwd, "runs")))
 
 
 def test_hopper_end_to_end_writes_logs_model_and_reloads(tmp_path, hopper_demo):

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import gail_ppo as gp
-from conftest import TINY, last_line, run_script
+from conftest import TINY, last_line, run_dirs, run_script
 
 OBS, ACT = 3, 2
 
@@ -85,7 +85,7 @@ def test_variant_end_to_end(tmp_path, hopper_demo, variant):
     proc = run_script("gail_ppo.py", "--variant", variant, "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
                       *TINY, "--total-timesteps", "256", "--eval-every", "0", "--disc-epochs", "2", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    (run_dir,) = [os.path.join(tmp_path, "runs", d) for d in os.listdir(tmp_path / "runs")]
+    (run_dir,) = run_dirs(tmp_path)
     final = json.load(open(os.path.join(run_dir, "final.json")))
     assert final["exp_name"] == "gail_ppo" and final["global_step"] == 256
 
