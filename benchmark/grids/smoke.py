@@ -1,0 +1,23 @@
+"""smoke profile: every script on every task for a few thousand steps (a few minutes on 2 cores). It checks
+that everything runs and writes its outputs, not that anything learns.
+
+    python benchmark/run.py smoke
+"""
+
+STUDY = "smoke"
+SEEDS = [1]
+TASKS = {"Hopper-v5": {"steps": 4096, "gradient_steps": 200}}
+ALGORITHMS = {
+    "fa-opd": "faopd_ppo.py --fm-num-steps 10 --num-samples 10 --disc-epochs 2",
+    "gail": "gail_ppo.py --variant gail",
+    "vail": "gail_ppo.py --variant vail",
+    "wail": "gail_ppo.py --variant wail",
+    "airl": "gail_ppo.py --variant airl",
+    "drail": "drail_ppo.py",
+    "fp": "bc_flow.py",
+    "dp": "bc_diffusion.py",
+    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 "
+                       "--demo-dir runs/benchmark/smoke/demos --expert-dir runs/benchmark/smoke/experts",
+}
+COMMON = "--num-envs 4 --num-steps 256 --num-minibatches 4 --update-epochs 2 --eval-every 0 --eval-episodes 2"
+OFFLINE_COMMON = "--eval-every 0 --eval-episodes 2"

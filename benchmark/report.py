@@ -1,0 +1,314 @@
+"""Report of a grid (benchmark/grids/<name>.py): tables and curves in the paper's layout, from the runs' logs.
+
+    python benchmark/report.py cpu                  # after `python benchmark/run.py cpu` (which calls it)
+    python benchmark/report.py cpu --update-readme  # also rewrite the README's block for this study
+
+Writes benchmark/results/<study>/:
+  runs/<run_id>/{final.json, eval.csv, sps.csv}   the compact logs of every finished run (committed; the raw
+                                                   runs/ folders are not), so the report can be rebuilt anywhere
+  table.md       final performance, mean ± std over seeds, per method × task, the paper's number beside ours,
+                 the step budgets stated
+  normalized.md  expert-normalised scores (random policy = 0, the demonstrations' expert = 1) per task, and the
+                 interquartile mean over all runs and tasks with a 95 % stratified-bootstrap confidence interval
+  runs.md        every run: final score, median SPS, wall-clock
+  curves_<task>.png   evaluation return or success vs env steps, mean over seeds with a ± std band
+  report.md      all of the above tables, with the command that made them
+"""
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+from summarize import load_record, read_sps  # noqa: E402
+
+# Paper's main table (SPEC §4): final success rate or return, and the reference step budgets.
+PAPER = {
+    "DRAIL": {"Ant-goal": 0.7142, "Maze2d": 0.7780, "Hand-rotate": 0.7775, "Fetch-pick": 0.7052, "Hopper": 3182.60, "Walker2d": 3122.69},
+    "GAIL": {"Ant-goal": 0.6465, "Maze2d": 0.6902, "Hand-rotate": 0.9317, "Fetch-pick": 0.2798, "Hopper": 2921.73, "Walker2d": 1698.25},
+    "WAIL": {"Ant-goal": 0.6127, "Maze2d": 0.2978, "Hand-rotate": 0.2370, "Fetch-pick": 0.0000, "Hopper": 2609.28, "Walker2d": 1729.20},
+    "VAIL": {"Ant-goal": 0.7662, "Maze2d": 0.6360, "Hand-rotate": 0.5694, "Fetch-pick": 0.8539, "Hopper": 2878.04, "Walker2d": 1156.52},
+    "AIRL": {"Ant-goal": 0.5467, "Maze2d": 0.8239, "Hand-rotate": 0.4595, "Fetch-pick": 0.0000, "Hopper": 7.86, "Walker2d": -5.27},
+    "DP": {"Ant-goal": 0.8212, "Maze2d": 0.5618, "Hand-rotate": 0.9068, "Fetch-pick": 0.8298, "Hopper": 1433.21, "Walker2d": 2204.41},
+    "FP": {"Ant-goal": 0.8334, "Maze2d": 0.5420, "Hand-rotate": 0.9032, "Fetch-pick": 0.5460, "Hopper": 1950.41, "Walker2d": 2384.81},
+    "FA-OPD": {"Ant-goal": 0.8225, "Maze2d": 0.8731, "Hand-rotate": 0.9794, "Fetch-pick": 0.9984, "Hopper": 3358.95, "Walker2d": 4164.24},
+}
+PAPER_BUDGET = {"Ant-goal": 5e6, "Maze2d": 5e6, "Hand-rotate": 3e6, "Fetch-pick": 10e6, "Hopper": 25e6, "Walker2d": 8e6}
+SUCCESS_TASKS = ("Ant-goal", "Maze2d", "Hand-rotate", "Fetch-pick")
+
+
+def paper_task(env_id):
+    """Paper column of an env id: Hopper-v5 → Hopper, faopd_envs:FetchPick-v0 → Fetch-pick, …"""
+    name = env_id.split(":")[-1].split("-v")[0].lower().replace("_", "").replace("-", "")
+    for task in PAPER_BUDGET:
+        key = task.lower().replace("-", "")
+        if name.startswith(key) or key.startswith(name) or (key == "fetchpick" and "pick" in name) \
+                or (key == "handrotate" and ("rotate" in name or "block" in name)) \
+                or (key == "maze2d" and "maze" in name) or (key == "antgoal" and name.startswith("ant")):
+            return task
+    return None
+
+
+def paper_method(algorithm):
+    base = algorithm.split("_")[0].upper()
+    return base if base in PAPER else None
+
+
+def metric_of(env_id):
+    """'success_rate' for the goal tasks (paper reports success), 'return_mean' for locomotion."""
+    return "success_rate" if paper_task(env_id) in SUCCESS_TASKS else "return_mean"
+
+
+def collect(runs, workdir, out_dir):
+    """One record per finished run: copy its compact logs from runs/ (if present) into out_dir/runs/<id>/,
+    then read the copy. Runs copied before (committed) count too, so raw runs are not needed to rebuild."""
+    from run import run_state
+
+    records = []
+    for run in runs:
+        dest = os.path.join(out_dir, "runs", run.run_id)
+        state, folder = run_state(run, workdir)
+        if state == "finished":
+            os.makedirs(dest, exist_ok=True)
+            for name in ("final.json", "eval.csv"):
+                shutil.copy(os.path.join(folder, name), dest)
+            sps = read_sps(folder) if any(f.startswith("events") for f in os.listdir(folder)) else []
+            if sps:
+                with open(os.path.join(dest, "sps.csv"), "w") as f:
+                    f.write("global_step,sps\n" + "".join(f"{s},{v:.1f}\n" for s, v in sps))
+        if os.path.exists(os.path.join(dest, "final.json")):
+            record = load_record(dest)
+            record.update(run_id=run.run_id, algorithm=run.algorithm, task=run.task)
+            record["curve_metric"] = read_curve(dest, metric_of(run.task))
+            records.append(record)
+    return records
+
+
+def read_curve(run_copy, metric):
+    rows = list(csv.DictReader(open(os.path.join(run_copy, "eval.csv"))))
+    step_key = "global_step" if "global_step" in rows[0] else "gradient_step"
+    return [(int(r[step_key]), float(r[metric])) for r in rows]
+
+
+def final_score(record):
+    return record[metric_of(record["task"])]
+
+
+def fmt(value, metric):
+    return f"{value:.3f}" if metric == "success_rate" else f"{value:.1f}"
+
+
+def budget_of(rs):
+    r = rs[0]
+    return f"{r['gradient_steps']:,} gradient steps" if "gradient_steps" in r else f"{r['global_step']:,} env steps"
+
+
+def main_table(records, grid):
+    tasks = list(dict.fromkeys(r["task"] for r in records))
+    algorithms = [a for a in dict.fromkeys(r["algorithm"] for r in records)]
+    header = "| method | " + " | ".join(
+        f"{t} (ours) | {paper_task(t) or t} (paper, {PAPER_BUDGET.get(paper_task(t), 0) / 1e6:.0f}M steps)"
+        for t in tasks) + " |"
+    lines = [header, "|---|" + "---|---|" * len(tasks)]
+    for algo in algorithms:
+        cells = []
+        for task in tasks:
+            rs = [r for r in records if r["algorithm"] == algo and r["task"] == task]
+            metric = metric_of(task)
+            if rs:
+                scores = np.array([final_score(r) for r in rs])
+                cells.append(f"{fmt(scores.mean(), metric)} ± {fmt(scores.std(), metric)} "
+                             f"({len(rs)} seeds, {budget_of(rs)})")
+            else:
+                cells.append("–")
+            paper = PAPER.get(paper_method(algo) or "", {}).get(paper_task(task) or "")
+            cells.append("–" if paper is None else fmt(paper, metric))
+        lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+    note = ("\nOurs: final evaluation (deterministic mean action, separate episodes, "
+            f"{records[0]['episodes']} per run), mean ± std over seeds. Paper: SPEC §4, at the paper's budgets "
+            "(stated in the header), not at ours.\n")
+    return "\n".join(lines) + "\n" + note
+
+
+def reference_scores(tasks, cache_path, episodes=10):
+    """(random, expert) score per task: the expert's from the shipped demonstration metadata, the random
+    policy's measured here (uniform actions, `episodes` episodes) and cached."""
+    cache = json.load(open(cache_path)) if os.path.exists(cache_path) else {}
+    for task in tasks:
+        if task in cache:
+            continue
+        demo = os.path.join(REPO, "demos", f"{task.replace(':', '_')}_1traj.npz")
+        if not os.path.exists(demo):
+            continue
+        meta = json.loads(str(np.load(demo, allow_pickle=True)["metadata"]))
+        metric = metric_of(task)
+        expert = meta["expert_eval_success_rate"] if metric == "success_rate" else meta["expert_eval_return"]
+        cache[task] = {"random": random_score(task, metric, episodes), "expert": expert,
+                       "expert_from": os.path.relpath(demo, REPO), "random_episodes": episodes}
+    os.makedirs(os.path.dirname(cache_path), exist_ok=True)
+    json.dump(cache, open(cache_path, "w"), indent=1)
+    return cache
+
+
+def random_score(task, metric, episodes):
+    import gymnasium as gym
+
+    env = gym.make(task)
+    env.action_space.seed(0)
+    returns, successes = [], []
+    for episode in range(episodes):
+        env.reset(seed=episode)
+        total, done, success = 0.0, False, 0.0
+        while not done:
+            _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+            total += reward
+            success = max(success, float(info.get("success", info.get("is_success", 0.0))))
+            done = terminated or truncated
+        returns.append(total)
+        successes.append(success)
+    return float(np.mean(successes if metric == "success_rate" else returns))
+
+
+def iqm(values):
+    """Interquartile mean: the mean of the middle 50 % of the values (rliable's IQM)."""
+    v = np.sort(np.asarray(values).ravel())
+    n = len(v)
+    return float(v[int(np.floor(0.25 * n)):int(np.ceil(0.75 * n))].mean()) if n else float("nan")
+
+
+def stratified_bootstrap_iqm(scores_by_task, reps=2000, seed=0):
+    """IQM over all runs of all tasks and its 95 % CI, resampling runs with replacement within each task."""
+    rng = np.random.default_rng(seed)
+    point = iqm(np.concatenate(list(scores_by_task.values())))
+    samples = [iqm(np.concatenate([rng.choice(s, size=len(s)) for s in scores_by_task.values()]))
+               for _ in range(reps)]
+    return point, float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))
+
+
+def normalized_table(records, refs):
+    tasks = [t for t in dict.fromkeys(r["task"] for r in records) if t in refs]
+    if not tasks:
+        return "No task has a shipped expert score: no normalised scores.\n"
+    algorithms = list(dict.fromkeys(r["algorithm"] for r in records))
+    lines = ["| method | " + " | ".join(tasks) + " | IQM over runs × tasks [95 % CI] |",
+             "|---|" + "---|" * (len(tasks) + 1)]
+    for algo in algorithms:
+        by_task, cells = {}, []
+        for task in tasks:
+            ref = refs[task]
+            scale = ref["expert"] - ref["random"]
+            scores = np.array([(final_score(r) - ref["random"]) / scale for r in records
+                               if r["algorithm"] == algo and r["task"] == task])
+            if len(scores):
+                by_task[task] = scores
+                cells.append(f"{scores.mean():.2f} ± {scores.std():.2f}")
+            else:
+                cells.append("–")
+        point, lo, hi = stratified_bootstrap_iqm(by_task) if by_task else (np.nan, np.nan, np.nan)
+        lines.append(f"| {algo} | " + " | ".join(cells) + f" | {point:.2f} [{lo:.2f}, {hi:.2f}] |")
+    refs_line = "; ".join(f"{t}: random {refs[t]['random']:.3g} ({refs[t]['random_episodes']} episodes, uniform "
+                          f"actions), expert {refs[t]['expert']:.4g} ({refs[t]['expert_from']})" for t in tasks)
+    return "\n".join(lines) + f"\n\nNormalised score = (score − random) / (expert − random). {refs_line}.\n"
+
+
+def runs_table(records):
+    lines = ["| run | budget | final score | median SPS | wall-clock |", "|---|---|---|---|---|"]
+    for r in records:
+        sps = "–" if np.isnan(r["sps_median"]) else f"{r['sps_median']:.0f}"
+        lines.append(f"| {r['run_id']} | {budget_of([r])} | {fmt(final_score(r), metric_of(r['task']))} | {sps} | "
+                     f"{r['wall_s'] / 60:.1f} min |")
+    return "\n".join(lines) + "\n\nSPS: env steps per second of training (evaluation excluded), median over the " \
+                              "run; runs that shared the machine slow each other down.\n"
+
+
+def plot_task(records, task, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metric = metric_of(task)
+    rs_task = [r for r in records if r["task"] == task]
+    online = [r for r in rs_task if "gradient_steps" not in r]
+    x_max = max((s for r in online for s, _ in r["curve_metric"]), default=1)
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for algo in dict.fromkeys(r["algorithm"] for r in rs_task):
+        rs = [r for r in rs_task if r["algorithm"] == algo]
+        if "gradient_steps" in rs[0]:  # offline: no env steps; its final score as a dashed line
+            finals = np.array([final_score(r) for r in rs])
+            x = np.array([0, x_max]) / 1e6
+            line, = ax.plot(x, [finals.mean()] * 2, linestyle="--", label=f"{algo} (offline, final; {len(rs)} seeds)")
+            ax.fill_between(x, finals.mean() - finals.std(), finals.mean() + finals.std(), alpha=0.12,
+                            color=line.get_color())
+            continue
+        steps = sorted(set.intersection(*[set(s for s, _ in r["curve_metric"]) for r in rs]))
+        values = np.array([[dict(r["curve_metric"])[s] for s in steps] for r in rs])
+        mean, std = values.mean(0), values.std(0)
+        line, = ax.plot(np.array(steps) / 1e6, mean, label=f"{algo} ({len(rs)} seeds)")
+        ax.fill_between(np.array(steps) / 1e6, mean - std, mean + std, alpha=0.2, color=line.get_color())
+    ax.set_xlabel("environment steps (millions)")
+    ax.set_ylabel("evaluation success rate" if metric == "success_rate" else
+                  f"evaluation return ({rs_task[0]['episodes']} episodes, mean action)")
+    ax.set_title(f"{task}: mean over seeds, band ± 1 std")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_report(grid, runs, workdir=REPO, update_readme=False):
+    out_dir = os.path.join(workdir, "benchmark", "results", grid.STUDY)
+    os.makedirs(out_dir, exist_ok=True)
+    records = collect(runs, workdir, out_dir)
+    if not records:
+        print(f"report {grid.STUDY}: no finished runs yet")
+        return None
+    tasks = list(dict.fromkeys(r["task"] for r in records))
+    refs = reference_scores(tasks, os.path.join(out_dir, "reference_scores.json"))
+    parts = {"table.md": main_table(records, grid), "normalized.md": normalized_table(records, refs),
+             "runs.md": runs_table(records)}
+    for name, text in parts.items():
+        open(os.path.join(out_dir, name), "w").write(text)
+    for task in tasks:
+        plot_task(records, task, os.path.join(out_dir, f"curves_{task.replace(':', '_')}.png"))
+    finished = f"{len(records)} of {len(runs)} runs finished"
+    report = (f"### Study `{grid.STUDY}` ({finished})\n\nMade by `python benchmark/run.py {grid.STUDY}` "
+              f"(grid: benchmark/grids/{grid.STUDY}.py; report only: `python benchmark/report.py {grid.STUDY}`).\n\n"
+              f"#### Final performance\n\n{parts['table.md']}\n#### Expert-normalised scores\n\n"
+              f"{parts['normalized.md']}\n#### Learning curves\n\n"
+              + "".join(f"![{t}](benchmark/results/{grid.STUDY}/curves_{t.replace(':', '_')}.png)\n" for t in tasks)
+              + f"\n#### Runs\n\n{parts['runs.md']}")
+    open(os.path.join(out_dir, "report.md"), "w").write(report)
+    if update_readme:
+        replace_readme_block(grid.STUDY, report)
+    print(report)
+    return report
+
+
+def replace_readme_block(study, text, readme=os.path.join(REPO, "README.md")):
+    begin, end = f"<!-- report:{study} begin -->", f"<!-- report:{study} end -->"
+    content = open(readme).read()
+    if begin not in content or end not in content:
+        raise SystemExit(f"error: README.md has no '{begin}' … '{end}' block; add one where the report goes")
+    head, rest = content.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    open(readme, "w").write(f"{head}{begin}\n{text}\n{end}{tail}")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("grid", help="grid name (benchmark/grids/<name>.py) or path")
+    parser.add_argument("--update-readme", action="store_true", help="rewrite README.md's block for this study")
+    args = parser.parse_args()
+    from run import expand, load_grid
+
+    grid = load_grid(args.grid)
+    write_report(grid, expand(grid), update_readme=args.update_readme)

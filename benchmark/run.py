@@ -1,0 +1,288 @@
+"""Run a grid of experiments (algorithms × tasks × seeds × overrides) locally or on a Ray cluster.
+
+    python benchmark/run.py cpu                       # benchmark/grids/cpu.py, one worker per core
+    python benchmark/run.py cpu --dry-run             # print the commands, run nothing
+    python benchmark/run.py smoke --workers 2
+    python benchmark/run.py paper --backend ray --ray-address HEAD_IP:6379
+    python benchmark/run.py noise --only 'FetchPick.*seed1'   # a regex over run ids
+
+A grid is a small Python file in benchmark/grids/ (see cpu.py). Each run is one command of a top-level script,
+run from the repository root with `--exp-name {study}-{algorithm}{override} --seed N`, so its outputs land in
+`runs/{env}__{study}-{algorithm}{override}__{seed}__{time}/` as usual. Its stdout/stderr go to
+`runs/benchmark/{study}/logs/{run_id}.log`.
+
+Resuming: a run whose folder holds `final.json` is finished and skipped; one whose folder holds only
+`checkpoint.pt` (killed, interrupted) is continued with `--resume <folder>/checkpoint.pt`. So re-running the
+same command after an interruption finishes the grid without repeating work.
+
+Backends: `local` runs `--workers` subprocesses at a time (default: the number of cores; each script uses one
+torch thread). `ray` submits one Ray task per run (resources: `cpus` per run, from the grid) to the cluster at
+`--ray-address` (`auto`, or host:port; start one with `ray start --head`). Each task runs the command on its
+node from the same repository path (`--ray-repo`, default this checkout) and sends back the run's compact
+outputs (final.json, eval.csv, the log), so the report works without a shared filesystem.
+
+When the grid is done, the report (benchmark/report.py) is written unless `--no-report`.
+"""
+
+import argparse
+import glob
+import importlib.util
+import os
+import shlex
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+GRID_DIR = os.path.join(REPO, "benchmark", "grids")
+OFFLINE_SCRIPTS = ("bc_flow.py", "bc_diffusion.py")  # budgets in gradient steps, not env steps
+COMPACT_OUTPUTS = ("final.json", "eval.csv")          # what a remote run sends back
+
+
+@dataclass
+class Run:
+    run_id: str          # {task}__{algorithm}{override}__seed{N}
+    study: str
+    task: str
+    algorithm: str       # algorithm name plus override suffix: the report's row label
+    seed: int
+    argv: list           # the command, relative to the repository root
+    cpus: float = 1.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def exp_name(self):
+        return f"{self.study}-{self.algorithm}"
+
+    @property
+    def run_glob(self):
+        return os.path.join("runs", f"{self.task}__{self.exp_name}__{self.seed}__*")
+
+    def command(self):
+        return " ".join(shlex.quote(a) for a in self.argv)
+
+
+def load_grid(name_or_path):
+    """A grid module by name (benchmark/grids/<name>.py) or path."""
+    path = name_or_path if name_or_path.endswith(".py") else os.path.join(GRID_DIR, f"{name_or_path}.py")
+    if not os.path.exists(path):
+        known = sorted(f[:-3] for f in os.listdir(GRID_DIR) if f.endswith(".py") and not f.startswith("_"))
+        raise SystemExit(f"error: no grid {name_or_path!r}; use one of {', '.join(known)} or a path to a .py file")
+    spec = importlib.util.spec_from_file_location(f"grid_{os.path.basename(path)[:-3]}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for required in ("STUDY", "ALGORITHMS", "TASKS", "SEEDS"):
+        if not hasattr(module, required):
+            raise SystemExit(f"error: grid {path} defines no {required} (see benchmark/grids/cpu.py)")
+    return module
+
+
+def expand(grid):
+    """The grid's runs: SEEDS × ALGORITHMS × TASKS × OVERRIDES, in that nesting (so that, with few workers,
+    every algorithm gets its first seed early). Budgets: TASKS[task]['steps'] env steps for online scripts,
+    TASKS[task]['gradient_steps'] for the offline ones (their own default where absent). `{seed}` and
+    `{task}` in any flag are replaced by the run's values."""
+    overrides = getattr(grid, "OVERRIDES", {"": ""})
+    runs = []
+    for seed in grid.SEEDS:
+        for algorithm, spec in grid.ALGORITHMS.items():
+            spec = {"command": spec} if isinstance(spec, str) else dict(spec)
+            if seed not in spec.get("seeds", grid.SEEDS):
+                continue
+            script_argv = shlex.split(spec["command"])
+            offline = os.path.basename(script_argv[0]) in OFFLINE_SCRIPTS
+            common = shlex.split(getattr(grid, "OFFLINE_COMMON" if offline else "COMMON", ""))
+            for task, task_spec in grid.TASKS.items():
+                task_spec = task_spec or {}
+                if algorithm in task_spec.get("skip", ()):
+                    continue
+                budget = []
+                if offline and task_spec.get("gradient_steps"):
+                    budget = ["--num-gradient-steps", str(task_spec["gradient_steps"])]
+                elif not offline and task_spec.get("steps"):
+                    budget = ["--total-timesteps", str(task_spec["steps"])]
+                for suffix, flags in overrides.items():
+                    name = f"{algorithm}{suffix}"
+                    argv = (["python"] + script_argv + ["--env-id", task] + budget
+                            + shlex.split(task_spec.get("flags", "")) + common + shlex.split(flags)
+                            + ["--exp-name", f"{grid.STUDY}-{name}", "--seed", str(seed)])
+                    argv = [a.replace("{seed}", str(seed)).replace("{task}", task) for a in argv]
+                    runs.append(Run(f"{task}__{name}__seed{seed}", grid.STUDY, task, name, seed, argv,
+                                    float(spec.get("cpus", getattr(grid, "CPUS_PER_RUN", 1)))))
+    ids = [r.run_id for r in runs]
+    duplicates = sorted({i for i in ids if ids.count(i) > 1})
+    if duplicates:
+        raise SystemExit(f"error: grid {grid.STUDY} has duplicate runs {duplicates[:3]}: give overrides distinct names")
+    return runs
+
+
+def run_state(run, root):
+    """('finished' | 'interrupted' | 'new', run folder or None). The newest matching folder decides."""
+    folders = sorted(glob.glob(os.path.join(root, run.run_glob)), key=os.path.getmtime)
+    for folder in reversed(folders):
+        if os.path.exists(os.path.join(folder, "final.json")):
+            return "finished", folder
+    for folder in reversed(folders):
+        if os.path.exists(os.path.join(folder, "checkpoint.pt")):
+            return "interrupted", folder
+    return "new", None
+
+
+def command_for(run, root):
+    state, folder = run_state(run, root)
+    if state == "interrupted":
+        return run.argv + ["--resume", os.path.join(os.path.relpath(folder, root), "checkpoint.pt")]
+    return run.argv
+
+
+def run_command(argv, run_glob, log_rel, workdir, repo_root, compact_outputs=COMPACT_OUTPUTS):
+    """Run one command (its script found in repo_root) from workdir, where its runs/ folder lands, its output
+    appended to workdir/log_rel. Returns (exit code, host, {path relative to workdir: bytes} of the log and of
+    the run folder's compact outputs). Self-contained, so that the Ray backend can run it on any node."""
+    import glob as glob_
+    import os as os_
+    import shlex as shlex_
+    import socket
+    import subprocess as subprocess_
+    import sys as sys_
+
+    argv = [sys_.executable] + [os_.path.join(repo_root, argv[1])] + list(argv[2:])  # this node's python, script
+    log_path = os_.path.join(workdir, log_rel)
+    os_.makedirs(os_.path.dirname(log_path), exist_ok=True)
+    env = dict(os_.environ, MUJOCO_GL=os_.environ.get("MUJOCO_GL", "egl"), PYTHONUNBUFFERED="1")
+    with open(log_path, "a") as log:
+        log.write(f"$ {' '.join(shlex_.quote(a) for a in argv)}\n")
+        log.flush()
+        code = subprocess_.call(argv, cwd=workdir, stdout=log, stderr=subprocess_.STDOUT, env=env)
+    files = {log_rel: open(log_path, "rb").read()}
+    folders = sorted(glob_.glob(os_.path.join(workdir, run_glob)), key=os_.path.getmtime)
+    for name in compact_outputs if folders else ():
+        path = os_.path.join(folders[-1], name)
+        if os_.path.exists(path):
+            files[os_.path.join(os_.path.relpath(folders[-1], workdir), name)] = open(path, "rb").read()
+    return code, socket.gethostname(), files
+
+
+def log_rel_of(run):
+    return os.path.join("runs", "benchmark", run.study, "logs", f"{run.run_id}.log")
+
+
+def run_local(runs, workers, workdir):
+    """Run the commands with a pool of `workers` subprocesses; returns {run_id: exit code}."""
+    codes = {}
+
+    def one(run):
+        return run_command(command_for(run, workdir), run.run_glob, log_rel_of(run), workdir, REPO)[0]
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(one, run): run for run in runs}
+        progress = Progress(len(runs))
+        for future in as_completed(futures):
+            run = futures[future]
+            codes[run.run_id] = future.result()
+            progress.report(run, codes[run.run_id])
+    return codes
+
+
+def run_ray(runs, address, repo, workdir):
+    """One Ray task per run, `cpus` CPUs each; the task runs the command on its node and returns the run's
+    compact outputs, written here under workdir/runs/ (a no-op on a shared filesystem)."""
+    import ray
+
+    ray.init(address=address, log_to_driver=False)
+
+    if __name__ != "__main__":  # imported (tests): ship this module's functions by value to the workers
+        ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    remote_run = ray.remote(run_command)
+
+    pending = {}
+    for run in runs:
+        # On the nodes, runs land in their copy of the repository (`repo`), unless it is this one.
+        node_workdir = workdir if repo == REPO else repo
+        ref = remote_run.options(num_cpus=run.cpus).remote(
+            command_for(run, workdir), run.run_glob, log_rel_of(run), node_workdir, repo, COMPACT_OUTPUTS)
+        pending[ref] = run
+    codes, progress = {}, Progress(len(runs))
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        run = pending.pop(done[0])
+        code, host, files = ray.get(done[0])
+        for rel, data in files.items():
+            path = os.path.join(workdir, rel)
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            if not os.path.exists(path) or open(path, "rb").read() != data:
+                open(path, "wb").write(data)
+        codes[run.run_id] = code
+        progress.report(run, code, where=host)
+    ray.shutdown()
+    return codes
+
+
+class Progress:
+    def __init__(self, total):
+        self.total, self.done, self.failed, self.start = total, 0, 0, time.time()
+
+    def report(self, run, code, where=None):
+        self.done += 1
+        self.failed += code != 0
+        elapsed = time.time() - self.start
+        eta = elapsed / self.done * (self.total - self.done)
+        status = "ok" if code == 0 else f"FAILED (exit {code}; see {log_rel_of(run)})"
+        host = f" on {where}" if where else ""
+        print(f"[{self.done}/{self.total} done, {self.failed} failed, {elapsed / 60:.1f} min, "
+              f"~{eta / 60:.0f} min left] {run.run_id}{host}: {status}", flush=True)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("grid", help="grid name (benchmark/grids/<name>.py) or path to a grid file")
+    parser.add_argument("--workers", type=int, default=os.cpu_count(), help="local worker processes")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local")
+    parser.add_argument("--ray-address", default="auto", help="Ray cluster address (host:port or auto)")
+    parser.add_argument("--ray-repo", default=REPO, help="path of this repository on the Ray nodes")
+    parser.add_argument("--dry-run", action="store_true", help="print the commands (with --resume where due)")
+    parser.add_argument("--only", default=None, help="regex: run only the runs whose id matches")
+    parser.add_argument("--no-report", action="store_true", help="do not write the report afterwards")
+    parser.add_argument("--update-readme", action="store_true", help="rewrite README.md's block for this study")
+    parser.add_argument("--workdir", default=REPO,
+                        help="where runs/ and benchmark/results/ are written (default: this repository)")
+    args = parser.parse_args(argv)
+
+    grid = load_grid(args.grid)
+    runs = expand(grid)
+    if args.only:
+        import re
+
+        runs = [r for r in runs if re.search(args.only, r.run_id)]
+    workdir = os.path.abspath(args.workdir)
+    states = {r.run_id: run_state(r, workdir)[0] for r in runs}
+    todo = [r for r in runs if states[r.run_id] != "finished"]
+    print(f"grid {grid.STUDY}: {len(runs)} runs, {len(runs) - len(todo)} finished, "
+          f"{sum(states[r.run_id] == 'interrupted' for r in todo)} to resume, "
+          f"{sum(states[r.run_id] == 'new' for r in todo)} new", flush=True)
+    if args.dry_run:
+        for r in runs:
+            mark = "# finished: " if states[r.run_id] == "finished" else ""
+            print(mark + " ".join(shlex.quote(a) for a in command_for(r, workdir)))
+        return 0
+    if todo:
+        codes = run_local(todo, args.workers, workdir) if args.backend == "local" else \
+            run_ray(todo, args.ray_address, args.ray_repo, workdir)
+        failed = [run_id for run_id, code in codes.items() if code != 0]
+    else:
+        failed = []
+    if not args.no_report:
+        from report import write_report  # benchmark/report.py, next to this file
+
+        write_report(grid, runs, workdir, update_readme=args.update_readme)
+    if failed:
+        print(f"{len(failed)} runs failed: {', '.join(sorted(failed))}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    sys.exit(main())

@@ -1,0 +1,212 @@
+"""benchmark/run.py and benchmark/report.py: grid expansion, resume after a killed run, the Ray backend on a
+real local cluster, and the report on synthetic logs with known means."""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, TINY
+
+sys.path.insert(0, os.path.join(ROOT, "benchmark"))
+import report  # noqa: E402
+import run as runner  # noqa: E402
+
+TINY_FLAGS = " ".join(TINY)
+
+
+def write_grid(path, study, algorithms, tasks, seeds, overrides=None, common=""):
+    path.write_text(f"STUDY = {study!r}\nSEEDS = {seeds!r}\nTASKS = {tasks!r}\nALGORITHMS = {algorithms!r}\n"
+                    f"OVERRIDES = {overrides or {'': ''}!r}\nCOMMON = {common!r}\nOFFLINE_COMMON = '--eval-every 0'\n")
+    return str(path)
+
+
+def test_grid_expansion(tmp_path):
+    grid = runner.load_grid(write_grid(
+        tmp_path / "g.py", "exp",
+        {"a": "faopd_ppo.py --beta 1", "bc": "bc_flow.py", "once": {"command": "gail_ppo.py --x {seed}", "seeds": [1]}},
+        {"Hop-v5": {"steps": 1000, "gradient_steps": 50}, "Walk-v5": {"steps": 2000, "skip": ["bc"]}},
+        [1, 2], {"": "", "_b0": "--beta 0"}, common="--eval-every 7"))
+    runs = runner.expand(grid)
+    # a: 2 tasks × 2 overrides × 2 seeds; bc: 1 task (skipped on Walk) × 2 × 2; once: 2 tasks × 2 × 1 seed
+    assert len(runs) == 8 + 4 + 4
+    ids = {r.run_id for r in runs}
+    assert "Hop-v5__a_b0__seed2" in ids and "Walk-v5__bc__seed1" not in ids and "Hop-v5__once__seed2" not in ids
+    by_id = {r.run_id: r for r in runs}
+    a = by_id["Walk-v5__a_b0__seed2"]
+    assert a.argv == ["python", "faopd_ppo.py", "--beta", "1", "--env-id", "Walk-v5", "--total-timesteps", "2000",
+                      "--eval-every", "7", "--beta", "0", "--exp-name", "exp-a_b0", "--seed", "2"]
+    bc = by_id["Hop-v5__bc__seed1"].argv
+    assert bc[bc.index("--num-gradient-steps") + 1] == "50" and "--total-timesteps" not in bc
+    assert bc[bc.index("--eval-every") + 1] == "0"            # OFFLINE_COMMON, not COMMON
+    assert "1" == by_id["Hop-v5__once__seed1"].argv[3]        # {seed} substituted
+    assert a.run_glob == os.path.join("runs", "Walk-v5__exp-a_b0__2__*")
+    # Every shipped grid expands, without duplicate runs.
+    for name in os.listdir(os.path.join(ROOT, "benchmark", "grids")):
+        if name.endswith(".py"):
+            assert runner.expand(runner.load_grid(os.path.join(ROOT, "benchmark", "grids", name)))
+
+
+def test_bad_grid_errors(tmp_path):
+    with pytest.raises(SystemExit, match="no grid 'nope'; use one of"):
+        runner.load_grid("nope")
+    (tmp_path / "bad.py").write_text("STUDY = 'x'\n")
+    with pytest.raises(SystemExit, match="defines no ALGORITHMS"):
+        runner.load_grid(str(tmp_path / "bad.py"))
+    dup = write_grid(tmp_path / "dup.py", "d", {"a": "faopd_ppo.py"}, {"H": {}}, [1], {"": "", "x": ""})
+    dup_grid = runner.load_grid(dup)
+    dup_grid.ALGORITHMS["ax"] = "faopd_ppo.py"  # a + "x" and ax + "" are the same run
+    with pytest.raises(SystemExit, match="duplicate runs"):
+        runner.expand(dup_grid)
+
+
+def run_runner(grid_path, workdir, *extra, timeout=400):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid_path,
+                           "--workdir", str(workdir), *extra], capture_output=True, text=True, timeout=timeout)
+
+
+def test_resume_after_killed_run(tmp_path, hopper_demo):
+    """Kill the runner while its run is in flight; the next invocation resumes it from its checkpoint (not from
+    scratch), finishes it, and a third invocation finds nothing to do."""
+    flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --fm-num-steps 4 --num-samples 4 --disc-epochs 1 --eval-every 0"
+    grid = write_grid(tmp_path / "g.py", "resume", {"fa-opd": f"faopd_ppo.py {flags}"},
+                      {"Hopper-v5": {"steps": 128 * 40}}, [1])
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir",
+                             str(tmp_path), "--no-report"], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    (run,) = runner.expand(runner.load_grid(grid))
+    deadline = time.time() + 120
+    while time.time() < deadline:  # wait for the first checkpoints (one per iteration)
+        state, folder = runner.run_state(run, str(tmp_path))
+        if state == "interrupted":
+            break
+        time.sleep(0.2)
+    time.sleep(2.0)
+    os.killpg(proc.pid, signal.SIGKILL)  # the hardest interruption: no handler runs
+    proc.wait()
+    assert runner.run_state(run, str(tmp_path)) == ("interrupted", folder)
+
+    second = run_runner(grid, tmp_path, "--no-report")
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert "1 to resume" in second.stdout
+    log = open(tmp_path / runner.log_rel_of(run)).read()
+    assert f"--resume {os.path.relpath(folder, tmp_path)}/checkpoint.pt" in log
+    resumed_at = int(log.split("resumed ")[1].split(" at step ")[1].split()[0])
+    assert 0 < resumed_at < 128 * 40  # continued from where it was killed, not from scratch
+    assert runner.run_state(run, str(tmp_path)) == ("finished", folder)  # the same run folder, continued
+    final = json.load(open(os.path.join(folder, "final.json")))
+    assert final["global_step"] == 128 * 40
+
+    third = run_runner(grid, tmp_path, "--dry-run")
+    assert "1 finished" in third.stdout and "# finished: python faopd_ppo.py" in third.stdout
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_ray_backend_on_a_local_cluster(tmp_path, hopper_demo):
+    """Start a real Ray head node, submit a two-run grid to it with --backend ray, and read the report."""
+    pytest.importorskip("ray")
+    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
+    port = free_port()
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    temp_dir = f"/tmp/ray_test_{port}"  # Ray's socket paths must stay short
+    start = subprocess.run([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "2",
+                            "--include-dashboard", "false", "--temp-dir", temp_dir, "--disable-usage-stats"],
+                           capture_output=True, text=True, env=env, timeout=180)
+    assert start.returncode == 0, start.stdout + start.stderr
+    try:
+        flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --eval-every 0"
+        grid = write_grid(tmp_path / "g.py", "raytest", {"gail": f"gail_ppo.py --variant gail {flags}"},
+                          {"Hopper-v5": {"steps": 256}}, [1, 2])
+        done = run_runner(grid, tmp_path, "--backend", "ray", "--ray-address", f"127.0.0.1:{port}",
+                          timeout=300)
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert done.stdout.count(": ok") == 2 and " on " in done.stdout  # each run reports the node it ran on
+        table = open(tmp_path / "benchmark" / "results" / "raytest" / "table.md").read()
+        assert "| gail | " in table and "(2 seeds, 256 env steps)" in table
+    finally:
+        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, env=env, timeout=120)
+        shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def fake_run(workdir, run, final_score, curve, metric="return_mean", extra=None):
+    folder = os.path.join(workdir, "runs", f"{run.task}__{run.exp_name}__{run.seed}__1")
+    os.makedirs(folder)
+    final = {"env_id": run.task, "exp_name": run.exp_name, "seed": run.seed, "global_step": curve[-1][0],
+             "return_mean": 0.0, "success_rate": 0.0, "episodes": 10, "sps": 100, "wall_s": 120.0,
+             **(extra or {})}
+    final[metric] = final_score
+    json.dump(final, open(os.path.join(folder, "final.json"), "w"))
+    with open(os.path.join(folder, "eval.csv"), "w") as f:
+        f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+        for step, value in curve:
+            ret, succ = (value, 0.0) if metric == "return_mean" else (0.0, value)
+            f.write(f"{step},{ret},1.0,{succ},10,1.0\n")
+
+
+def test_report_on_synthetic_logs(tmp_path):
+    grid = runner.load_grid(write_grid(tmp_path / "g.py", "synthetic",
+                                       {"fa-opd": "faopd_ppo.py", "gail": "gail_ppo.py", "fp": "bc_flow.py"},
+                                       {"Hopper-v5": {"steps": 1000}, "faopd_envs:FetchPick-v0": {"steps": 1000}},
+                                       [1, 2, 3]))
+    runs = runner.expand(grid)
+    scores = {("fa-opd", "Hopper-v5"): [1000.0, 2000.0, 3000.0], ("gail", "Hopper-v5"): [500.0, 500.0, 800.0],
+              ("fa-opd", "faopd_envs:FetchPick-v0"): [0.5, 1.0, 1.0]}
+    for run in runs:
+        values = scores.get((run.algorithm, run.task))
+        if values is None and run.algorithm != "fp":
+            continue  # gail on FetchPick: not run — the table shows a dash
+        if run.algorithm == "fp":
+            if run.task == "Hopper-v5":
+                fake_run(tmp_path, run, 1500.0, [(50, 1400.0), (100, 1500.0)], extra={"gradient_steps": 100})
+            continue
+        metric = "success_rate" if "Fetch" in run.task else "return_mean"
+        v = values[run.seed - 1]
+        fake_run(tmp_path, run, v, [(500, v / 2), (1000, v)], metric)
+    refs = {"Hopper-v5": {"random": 0.0, "expert": 4000.0, "expert_from": "x", "random_episodes": 10},
+            "faopd_envs:FetchPick-v0": {"random": 0.0, "expert": 1.0, "expert_from": "y", "random_episodes": 10}}
+    out = tmp_path / "benchmark" / "results" / "synthetic"
+    out.mkdir(parents=True)
+    json.dump(refs, open(out / "reference_scores.json", "w"))
+    text = report.write_report(grid, runs, str(tmp_path))
+    table = open(out / "table.md").read()
+    assert "| fa-opd | 2000.0 ± 816.5 (3 seeds, 1,000 env steps) | 3358.9 | 0.833 ± 0.236 (3 seeds, 1,000 env steps) " \
+           "| 0.998 |" in table
+    assert "| gail | 600.0 ± 141.4 (3 seeds, 1,000 env steps) | 2921.7 | – | 0.280 |" in table
+    assert "| fp | 1500.0 ± 0.0 (3 seeds, 100 gradient steps) | 1950.4 |" in table
+    assert "Hopper (paper, 25M steps)" in table and "Fetch-pick (paper, 10M steps)" in table
+    normalized = open(out / "normalized.md").read()
+    # fa-opd normalised: Hopper 0.25, 0.5, 0.75; Fetch 0.5, 1, 1 → IQM of the six = mean of middle 3 of
+    # sorted (0.25, 0.5, 0.5, 0.75, 1, 1) at indices 1..4 = (0.5 + 0.5 + 0.75 + 1) / 4 = 0.6875
+    assert "| fa-opd | 0.50 ± 0.20 | 0.83 ± 0.24 | 0.69 [" in normalized
+    assert report.iqm([1, 2, 3, 4, 100, -100, 2, 3]) == pytest.approx(np.mean([2, 2, 3, 3]))
+    point, lo, hi = report.stratified_bootstrap_iqm({"a": np.array([0.2, 0.4, 0.6, 0.8])})
+    assert lo <= point <= hi and 0.2 <= lo and hi <= 0.8
+    assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | 2.0 min |" in open(out / "runs.md").read()
+    for name in ("curves_Hopper-v5.png", "curves_faopd_envs_FetchPick-v0.png"):
+        assert os.path.getsize(out / name) > 10_000
+    assert "Made by `python benchmark/run.py synthetic`" in text
+    # Rebuilding from the committed copies alone (raw runs deleted) gives the same table.
+    shutil.rmtree(tmp_path / "runs")
+    report.write_report(grid, runs, str(tmp_path))
+    assert open(out / "table.md").read() == table
+
+
+def test_readme_block_replacement(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("top\n<!-- report:s begin -->\nold\n<!-- report:s end -->\nbottom\n")
+    report.replace_readme_block("s", "new table", str(readme))
+    assert readme.read_text() == "top\n<!-- report:s begin -->\nnew table\n<!-- report:s end -->\nbottom\n"
+    with pytest.raises(SystemExit, match="no '<!-- report:t begin -->'"):
+        report.replace_readme_block("t", "x", str(readme))
