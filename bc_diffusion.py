@@ -60,7 +60,7 @@ class Args:
     env_kwargs: str = "{}"
     """JSON dict of keyword arguments for `gym.make`"""
     demo_path: Optional[str] = None
-    """expert demonstration file (.npz, README 'Demonstration file format'); default demos/{env}_1traj.npz"""
+    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     eval_episodes: int = 10
     """number of evaluation episodes (fresh episodes on separate envs)"""
     latency_batch: int = 32
@@ -316,7 +316,7 @@ if __name__ == "__main__":
     envs = make_vector_env(args, 1, run_name)  # for its spaces only: behaviour cloning never steps it
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
-    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}_1traj.npz")
+    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
     demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)

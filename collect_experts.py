@@ -74,7 +74,9 @@ class Args:
     """evaluate with sampled actions instead of the mean action"""
     # --- algorithm ------------------------------------------------------------------------------------------
     algo: str = "sac"
-    """expert learner: `sac` (best per CPU hour on locomotion) or `ppo` (the plain PPO of faopd_ppo.py)"""
+    """expert: `sac` (best per CPU hour on locomotion), `ppo` (the plain PPO of faopd_ppo.py), or a planner that
+    needs no training: `maze-planner` (BFS over the maze cells + PD control; Maze2d), `fetch-script`
+    (reach–grasp–carry; FetchPick), `mppi` (sampling-based MPC on the simulator; HandRotate, AntGoal)"""
     skip_training: bool = False
     """do not train: write demonstrations from the saved expert `experts/{env}/expert.pt`"""
     num_demo_episodes: int = 30
@@ -82,9 +84,28 @@ class Args:
     demo_min_length: int = 0
     """discard demonstration episodes shorter than this (0: keep all); locomotion uses the full 1000 steps"""
     demo_sizes: str = "1"
-    """comma-separated numbers of trajectories for the shipped subsets (besides the whole pool)"""
+    """comma-separated subsets of the pool to write besides it: `5` (first 5 trajectories, `_5traj.npz`) or
+    `2500transitions` (first 2500 transitions, the last trajectory cut and marked truncated)"""
+    default_demo: str = "1"
+    """which of --demo-sizes (or `pool`) is written as `demos/{env}.npz`, the file every script loads by
+    default (the paper's dataset for the task) instead of under its own name"""
+    demo_env_kwargs: Optional[str] = None
+    """JSON env kwargs for the demonstration rollouts only (e.g. Maze2d `{"coverage": 0.25}`); the expert's
+    evaluation uses --env-kwargs"""
+    demo_name: Optional[str] = None
+    """write only the pool, as `{demo_dir}/{env}_{demo_name}.npz` (e.g. the Maze2d coverage sets)"""
     demo_dir: str = "demos"
     """folder for the demonstration files"""
+    mppi_samples: int = 32
+    """(mppi) K: noisy action sequences per step (HandRotate 32, AntGoal 16)"""
+    mppi_horizon: int = 8
+    """(mppi) H: planning horizon in env steps (HandRotate 8, AntGoal 10)"""
+    mppi_sigma: float = 0.5
+    """(mppi) standard deviation of the action noise"""
+    mppi_temperature: float = 0.05
+    """(mppi) λ of the exponential weighting of the sequences' costs (HandRotate 0.05, AntGoal 0.1)"""
+    mppi_knots: int = 0
+    """(mppi) noise drawn at this many knots and interpolated over the horizon (0: per step; AntGoal 4)"""
     latency_batch: int = 32
     """(PPO) batch size N of the batch-N action-latency measurement in final.json"""
     expert_dir: str = "experts"
@@ -100,8 +121,8 @@ class Args:
     """the number of parallel game environments (reference: 32)"""
     num_steps: int = 128
     """the number of steps to run in each environment per policy rollout (reference: 128 locomotion)"""
-    learning_rate: float = 1e-4
-    """the learning rate of the student optimizer (paper: student_lr 1e-4)"""
+    learning_rate: float = 3e-4
+    """the learning rate of the student optimizer (paper: student_lr 1e-4; 3e-4 learns faster at 1M steps: README)"""
     adam_eps: float = 1e-5
     """Adam epsilon (reference: 1e-12; CleanRL: 1e-5)"""
     anneal_lr: bool = True
@@ -405,13 +426,25 @@ class SACActor(nn.Module):
         return action, log_prob.sum(1, keepdim=True), torch.tanh(mean) * self.action_scale + self.action_bias
 
 
-def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=None):
+def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=None, make_act=None,
+                     progress_path=None, label="episodes"):
     """Run `num_episodes` episodes with `act_fn(obs) -> action` (at most `max_steps` steps each, the last
-    marked truncated); return a list of per-episode dicts of arrays."""
+    marked truncated); return a list of per-episode dicts of arrays. A planner that needs the simulator passes
+    `make_act(env) -> (act_fn, reset_fn)` instead. With `progress_path`, finished episodes are saved there as
+    they come and a restarted call continues after them (slow planners resume after an interruption)."""
     env = make_env(env_id, env_kwargs, 0, False, "")()
-    episodes = []
-    for ep in range(num_episodes):
+    reset_fn = None
+    if make_act is not None:
+        act_fn, reset_fn = make_act(env)
+    episodes, start = [], time.time()
+    if progress_path and os.path.exists(progress_path):
+        with np.load(progress_path, allow_pickle=True) as saved:
+            episodes = list(saved["episodes"])
+        print(f"resuming {label}: {len(episodes)} of {num_episodes} episodes done ({progress_path})")
+    for ep in range(len(episodes), num_episodes):
         obs, _ = env.reset(seed=seed + ep)
+        if reset_fn is not None:
+            reset_fn()
         rec = {k: [] for k in ("observations", "actions", "next_observations", "rewards", "terminations",
                                "truncations", "successes")}
         done = False
@@ -430,8 +463,184 @@ def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=N
                 trunc = rec["truncations"][-1] = True
             obs, done = next_obs, term or trunc
         episodes.append({k: np.asarray(v) for k, v in rec.items()})
+        if progress_path or num_episodes >= 50:
+            if (ep + 1) % 10 == 0 or ep + 1 == num_episodes:
+                rate = np.mean([e["successes"].max() for e in episodes])
+                print(f"{label}: {ep + 1}/{num_episodes} episodes, success {rate:.3f}, "
+                      f"{(time.time() - start) / 60:.1f} min", flush=True)
+            if progress_path:
+                os.makedirs(os.path.dirname(progress_path) or ".", exist_ok=True)
+                np.savez(progress_path + ".tmp.npz", episodes=np.array(episodes + [None], dtype=object)[:-1])
+                os.replace(progress_path + ".tmp.npz", progress_path)  # atomic: a kill never leaves half a file
     env.close()
     return episodes
+
+
+# --- planner experts (no training; they use the task's structure or its simulator) --------------------------
+def maze_planner(env):
+    """Maze2d: breadth-first search over the maze's free cells from the point's cell to the goal's, then PD
+    control towards the next cell's centre (the goal itself in the goal's cell)."""
+    from collections import deque
+
+    from faopd_envs import MEDIUM_MAZE
+
+    walls = np.array(MEDIUM_MAZE)
+    cell_of = lambda xy: (int(np.floor(4 - xy[1])), int(np.floor(xy[0] + 4)))  # noqa: E731 (maze centred)
+    centre = lambda c: np.array([c[1] + 0.5 - 4, 4 - (c[0] + 0.5)])  # noqa: E731
+
+    def next_cell(start, goal):
+        previous, queue = {start: None}, deque([start])
+        while queue:
+            c = queue.popleft()
+            if c == goal:
+                break
+            for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                n = (c[0] + d[0], c[1] + d[1])
+                if walls[n] == 0 and n not in previous:
+                    previous[n] = c
+                    queue.append(n)
+        path = [goal]
+        while previous[path[-1]] is not None:
+            path.append(previous[path[-1]])
+        return path[-2] if len(path) > 1 else None
+
+    def act(obs):
+        pos, vel, goal = obs[:2], obs[2:4], obs[4:6]
+        step = next_cell(cell_of(pos), cell_of(goal))
+        target = goal if step is None else centre(step)
+        return np.clip(10.0 * (target - pos) - 1.0 * vel, -1.0, 1.0)
+
+    return act, None
+
+
+def fetch_script(env):
+    """FetchPick: move above the object with the gripper open, descend, close, carry the object to the goal."""
+
+    def act(obs):
+        grip, obj, rel, fingers, goal = obs[0:3], obs[3:6], obs[6:9], obs[9:11], obs[13:16]
+        action = np.zeros(4)
+        if np.linalg.norm(rel) < 0.02 and fingers.sum() < 0.06:  # grasped: carry
+            action[:3], action[3] = 10.0 * (goal - obj), -1.0
+        elif np.linalg.norm(rel) < 0.012:                         # at the object: close
+            action[3] = -1.0
+        elif np.linalg.norm(rel[:2]) > 0.01:                      # above it, open
+            action[:3], action[3] = 10.0 * (obj + np.array([0.0, 0.0, 0.04]) - grip), 1.0
+        else:                                                      # descend, open
+            action[:3], action[3] = 10.0 * (obj - grip), 1.0
+        return np.clip(action, -1.0, 1.0)
+
+    return act, None
+
+
+def quat_mul(a, b):
+    """Hamilton product of (..., 4) quaternions (w, x, y, z)."""
+    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], -1)
+
+
+def make_mppi(args):
+    """MPPI (model-predictive path integral control) with the simulator as its model: from the saved full
+    physics state, `mujoco.rollout` plays K noisy action sequences of H env steps; the plan is their average
+    weighted by exp(−cost/λ), warm-started by shifting. Costs: HandRotate, the block's rotation error (plus a
+    drop penalty); AntGoal, the distance to the goal plus tilt, height and flip penalties and a small control
+    cost (without the flip penalty it reaches the goal by cartwheeling)."""
+    import faopd_envs
+    import mujoco
+    from mujoco import rollout
+
+    def make_act(env):
+        task = env
+        while not isinstance(task, (faopd_envs.HandRotate, faopd_envs.AntGoal)):
+            if not hasattr(task, "env"):
+                sys.exit(f"error: --algo mppi supports faopd_envs:HandRotate-v0 and faopd_envs:AntGoal-v0, "
+                         f"not {args.env_id}")
+            task = task.env
+        sim = task.unwrapped
+        model, data = sim.model, sim.data
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(model, spec))
+        rollout_data = [mujoco.MjData(model)]
+        rng = np.random.default_rng(args.seed)
+        horizon, samples, knots = args.mppi_horizon, args.mppi_samples, args.mppi_knots
+        if knots:  # linear interpolation from the knots to the steps, as an (H, knots) matrix
+            grid = np.linspace(0, 1, knots)
+            interp = np.stack([np.interp(np.linspace(0, 1, horizon), grid, np.eye(knots)[i]) for i in range(knots)], 1)
+        plan = np.zeros((horizon, model.nu))
+        if isinstance(task, faopd_envs.HandRotate):
+            substeps = sim.n_substeps
+            lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+            to_ctrl = lambda a: np.clip((hi + lo) / 2 + a * (hi - lo) / 2, lo, hi)  # noqa: E731 (hand_env)
+            adr = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object:joint")]
+            rest_height = {}
+
+            def cost(qpos, actions):
+                target_conj = sim.goal[3:] * np.array([1.0, -1.0, -1.0, -1.0])
+                diff = quat_mul(qpos[..., adr + 3:adr + 7], np.broadcast_to(target_conj, qpos[..., :4].shape))
+                angle = 2 * np.arccos(np.clip(np.abs(diff[..., 0]), 0.0, 1.0))
+                drop = np.maximum(0.0, rest_height["z"] - qpos[..., adr + 2] - 0.02)
+                return (angle + 50.0 * drop).sum(1)
+        else:
+            substeps = sim.frame_skip
+            to_ctrl = lambda a: a  # noqa: E731 (Ant: ctrl = action)
+            rest_height = {}
+
+            def cost(qpos, actions):
+                distance = np.linalg.norm(qpos[..., :2] - task.goal, axis=-1)
+                _, x, y, _ = np.moveaxis(qpos[..., 3:7], -1, 0)
+                up = 1 - 2 * (x * x + y * y)  # z component of the torso's up axis
+                height = qpos[..., 2]
+                penalty = (1.0 - up) + 5.0 * (np.maximum(0, 0.3 - height) + np.maximum(0, height - 1.0)) \
+                    + 50.0 * (up < 0.2)
+                return (distance + penalty).sum(1) + 0.01 * (actions ** 2).sum((1, 2))
+
+        def reset():
+            plan[:] = 0.0
+            if isinstance(task, faopd_envs.HandRotate):
+                rest_height["z"] = data.qpos[adr + 2]
+
+        def act(obs):
+            nonlocal plan
+            mujoco.mj_getState(model, data, state, spec)
+            if knots:
+                noise = np.einsum("hn,knu->khu", interp, rng.normal(0, args.mppi_sigma, (samples, knots, model.nu)))
+            else:
+                noise = rng.normal(0, args.mppi_sigma, (samples, horizon, model.nu))
+            noise[0] = 0.0  # the warm-started plan itself is one of the candidates
+            actions = np.clip(plan[None] + noise, -1.0, 1.0)
+            states, _ = rollout.rollout(model, rollout_data, state, np.repeat(to_ctrl(actions), substeps, axis=1))
+            qpos = states[:, substeps - 1::substeps, 1:1 + model.nq]  # state = (time, qpos, qvel, …)
+            c = cost(qpos, actions)
+            weights = np.exp(-(c - c.min()) / args.mppi_temperature)
+            plan = np.einsum("k,khu->hu", weights / weights.sum(), actions)
+            action, plan = plan[0].copy(), np.concatenate([plan[1:], plan[-1:]])
+            return action
+
+        return act, reset
+
+    return make_act
+
+
+PLANNERS = {"maze-planner": lambda args: maze_planner, "fetch-script": lambda args: fetch_script, "mppi": make_mppi}
+
+
+def first_transitions(episodes, n):
+    """The first n transitions of a list of episodes: whole episodes, then the start of the next one, cut and
+    marked truncated (not terminated) at the cut."""
+    out, total = [], 0
+    for e in episodes:
+        if total >= n:
+            break
+        take = min(len(e["rewards"]), n - total)
+        cut = {k: v[:take].copy() for k, v in e.items()}
+        if take < len(e["rewards"]):
+            cut["terminations"][-1], cut["truncations"][-1] = False, True
+        out.append(cut)
+        total += take
+    if total < n:
+        sys.exit(f"error: the pool holds {total} transitions, fewer than the {n} asked for; raise --num-demo-episodes")
+    return out
 
 
 def write_demonstrations(path, episodes, metadata):
@@ -884,10 +1093,13 @@ if __name__ == "__main__":
     torch.manual_seed(args.seed)
     torch.backends.cudnn.deterministic = args.torch_deterministic
     torch.set_num_threads(args.num_threads)
-    if args.algo not in ("sac", "ppo"):
-        sys.exit(f"error: unknown --algo {args.algo!r}; use sac or ppo")
+    if args.algo not in ("sac", "ppo", *PLANNERS):
+        sys.exit(f"error: unknown --algo {args.algo!r}; use one of sac, ppo, {', '.join(PLANNERS)}")
+    planner = args.algo in PLANNERS
 
-    if not args.skip_training and args.algo == "sac":
+    if planner:
+        pass  # nothing to train
+    elif not args.skip_training and args.algo == "sac":
         os.makedirs(run_dir, exist_ok=True)
         writer = SummaryWriter(run_dir)
         writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
@@ -900,34 +1112,59 @@ if __name__ == "__main__":
         envs = make_vector_env(args, args.num_envs, run_name, args.capture_video)
         train_ppo(args, envs, run_name, expert_path)
 
-    if not os.path.exists(expert_path):
-        sys.exit(f"error: no expert at {expert_path}; train one first (drop --skip-training)")
-    probe = make_env(args.env_id, env_kwargs, 0, False, "")()
-    act, ck = load_expert_policy(expert_path, probe.action_space, int(np.prod(probe.observation_space.shape)))
-    probe.close()
+    if planner:
+        act, make_act, ck = None, PLANNERS[args.algo](args), {}
+    else:
+        if not os.path.exists(expert_path):
+            sys.exit(f"error: no expert at {expert_path}; train one first (drop --skip-training)")
+        probe = make_env(args.env_id, env_kwargs, 0, False, "")()
+        act, ck = load_expert_policy(expert_path, probe.action_space, int(np.prod(probe.observation_space.shape)))
+        probe.close()
+        make_act = None
     # The expert's score, measured now on separate evaluation episodes (deterministic, seeds ≠ the demos').
-    evaluation = rollout_episodes(args.env_id, env_kwargs, act, args.eval_episodes, seed=10_000 + args.seed)
+    progress = os.path.join("runs", "experts", f"{safe_env}__{args.algo}__{args.seed}")
+    evaluation = rollout_episodes(args.env_id, env_kwargs, act, args.eval_episodes, seed=10_000 + args.seed,
+                                  make_act=make_act, progress_path=planner and progress + "_eval.npz",
+                                  label="expert evaluation")
     eval_returns = [float(e["rewards"].sum()) for e in evaluation]
     eval_success = float(np.mean([e["successes"].max() for e in evaluation]))
     print(f"expert evaluation over {len(evaluation)} episodes: return {np.mean(eval_returns):.1f} ± "
           f"{np.std(eval_returns):.1f}, success rate {eval_success:.3f}")
-    episodes = rollout_episodes(args.env_id, env_kwargs, act, args.num_demo_episodes, seed=100_000 + args.seed)
+    demo_kwargs = json.loads(args.demo_env_kwargs) if args.demo_env_kwargs else env_kwargs
+    demo_tag = f"_{args.demo_name}" if args.demo_name else ""
+    episodes = rollout_episodes(args.env_id, demo_kwargs, act, args.num_demo_episodes, seed=100_000 + args.seed,
+                                make_act=make_act, progress_path=planner and progress + f"_demos{demo_tag}.npz",
+                                label="demonstrations")
     kept = [e for e in episodes if len(e["rewards"]) >= args.demo_min_length]
     if not kept:
         sys.exit(f"error: no expert episode reached --demo-min-length {args.demo_min_length}; train longer")
     returns = [e["rewards"].sum() for e in kept]
     print(f"rolled out {len(episodes)} expert episodes, kept {len(kept)}: return {np.mean(returns):.1f} ± "
           f"{np.std(returns):.1f}")
-    metadata = dict(env_id=args.env_id, env_kwargs=env_kwargs, expert_algo="sac" if "actor" in ck else "ppo",
+    metadata = dict(env_id=args.env_id, env_kwargs=demo_kwargs, eval_env_kwargs=env_kwargs,
+                    expert_algo=args.algo if planner else ("sac" if "actor" in ck else "ppo"),
                     expert_eval_return=float(np.mean(eval_returns)), expert_eval_return_std=float(np.std(eval_returns)),
                     expert_eval_success_rate=eval_success, expert_eval_episodes=len(evaluation),
                     expert_train_steps=ck.get("global_step"),
                     seed=args.seed, command="python " + " ".join(shlex.quote(a) for a in sys.argv),
                     created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
-    pool_path = os.path.join(args.demo_dir, f"{safe_env}_pool{len(kept)}.npz")
-    meta = write_demonstrations(pool_path, kept, metadata)
-    print(f"wrote {pool_path}: {meta['num_trajectories']} trajectories, {meta['num_transitions']} transitions")
-    for size in [int(s) for s in args.demo_sizes.split(",") if s]:
-        path = os.path.join(args.demo_dir, f"{safe_env}_{size}traj.npz")
-        meta = write_demonstrations(path, kept[:size], metadata)
-        print(f"wrote {path}: {meta['num_trajectories']} trajectories, mean return {meta['mean_return']:.1f}")
+    if args.demo_name:
+        subsets = {"pool": kept}
+        names = {"pool": f"{safe_env}{demo_tag}.npz"}
+    else:
+        subsets, names = {"pool": kept}, {"pool": f"{safe_env}_pool{len(kept)}.npz"}
+        for size in [s.strip() for s in args.demo_sizes.split(",") if s.strip()]:
+            subsets[size] = first_transitions(kept, int(size[:-len("transitions")])) \
+                if size.endswith("transitions") else kept[:int(size)]
+            names[size] = f"{safe_env}_{size}.npz" if size.endswith("transitions") else f"{safe_env}_{size}traj.npz"
+        if args.default_demo not in subsets:
+            sys.exit(f"error: --default-demo {args.default_demo!r} is none of --demo-sizes {args.demo_sizes!r} or pool")
+        names[args.default_demo] = f"{safe_env}.npz"  # the file every script loads by default
+    for key, subset in subsets.items():
+        path = os.path.join(args.demo_dir, names[key])
+        meta = write_demonstrations(path, subset, metadata)
+        print(f"wrote {path}: {meta['num_trajectories']} trajectories, {meta['num_transitions']} transitions, "
+              f"mean return {meta['mean_return']:.1f}, success {meta['success_rate']:.3f}")
+    for path in (progress + "_eval.npz", progress + f"_demos{demo_tag}.npz"):
+        if planner and os.path.exists(path):
+            os.remove(path)  # done: a later call starts afresh

@@ -66,7 +66,7 @@ class Args:
     env_kwargs: str = "{}"
     """JSON dict of keyword arguments for `gym.make`"""
     demo_path: Optional[str] = None
-    """expert demonstration file (.npz, README 'Demonstration file format'); default demos/{env}_1traj.npz"""
+    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     eval_episodes: int = 10
     """number of evaluation episodes (fresh episodes on separate envs)"""
     latency_batch: int = 32
@@ -87,8 +87,8 @@ class Args:
     """the number of parallel game environments (reference: 32)"""
     num_steps: int = 128
     """the number of steps to run in each environment per policy rollout (reference: 128 locomotion)"""
-    learning_rate: float = 1e-4
-    """the learning rate of the student optimizer (paper: student_lr 1e-4)"""
+    learning_rate: float = 3e-4
+    """the learning rate of the student optimizer (paper: student_lr 1e-4; 3e-4 learns faster at 1M steps: README)"""
     adam_eps: float = 1e-5
     """Adam epsilon (reference: 1e-12; CleanRL: 1e-5)"""
     anneal_lr: bool = True
@@ -569,7 +569,7 @@ if __name__ == "__main__":
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
     check_args(args)
-    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}_1traj.npz")
+    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
     demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)

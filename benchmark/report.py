@@ -144,7 +144,7 @@ def reference_scores(tasks, cache_path, episodes=10):
     for task in tasks:
         if task in cache:
             continue
-        demo = os.path.join(REPO, "demos", f"{task.replace(':', '_')}_1traj.npz")
+        demo = os.path.join(REPO, "demos", f"{task.replace(':', '_')}.npz")
         if not os.path.exists(demo):
             continue
         meta = json.loads(str(np.load(demo, allow_pickle=True)["metadata"]))

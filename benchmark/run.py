@@ -257,6 +257,9 @@ def main(argv=None):
 
         runs = [r for r in runs if re.search(args.only, r.run_id)]
     workdir = os.path.abspath(args.workdir)
+    missing = sorted({r.argv[1] for r in runs if not os.path.exists(os.path.join(REPO, r.argv[1]))})
+    if missing:
+        raise SystemExit(f"error: grid {grid.STUDY} needs {', '.join(missing)}, which this checkout lacks")
     states = {r.run_id: run_state(r, workdir)[0] for r in runs}
     todo = [r for r in runs if states[r.run_id] != "finished"]
     print(f"grid {grid.STUDY}: {len(runs)} runs, {len(runs) - len(todo)} finished, "

@@ -55,14 +55,14 @@ def test_tiny_expert_run_writes_demonstrations(tmp_path, algo, extra):
     assert pool, os.listdir(tmp_path / "demos")
     meta = check_demo_file(pool[0])
     assert meta["expert_algo"] == algo and meta["env_id"] == "Hopper-v5" and "collect_experts.py" in meta["command"]
-    for size in (1, 2):
-        assert check_demo_file(str(tmp_path / "demos" / f"Hopper-v5_{size}traj.npz"))["num_trajectories"] == size
+    assert check_demo_file(str(tmp_path / "demos" / "Hopper-v5.npz"))["num_trajectories"] == 1  # --default-demo 1
+    assert check_demo_file(str(tmp_path / "demos" / "Hopper-v5_2traj.npz"))["num_trajectories"] == 2
     # --skip-training re-rolls the saved expert deterministically: the same first trajectory again.
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--algo", algo, "--skip-training",
                       "--num-demo-episodes", "1", "--demo-dir", "again", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    again = load(str(tmp_path / "again" / "Hopper-v5_1traj.npz"))
-    assert np.allclose(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5_1traj.npz"))["actions"])
+    again = load(str(tmp_path / "again" / "Hopper-v5.npz"))
+    assert np.allclose(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5.npz"))["actions"])
 
 
 def test_sac_resumes_after_interruption(tmp_path):
@@ -76,7 +76,8 @@ def test_sac_resumes_after_interruption(tmp_path):
 
 def test_unknown_algo_is_a_clear_error(tmp_path):
     proc = run_script("collect_experts.py", "--algo", "dqn", cwd=tmp_path)
-    assert proc.returncode != 0 and last_line(proc.stderr) == "error: unknown --algo 'dqn'; use sac or ppo"
+    assert proc.returncode != 0 and last_line(proc.stderr) == \
+        "error: unknown --algo 'dqn'; use one of sac, ppo, maze-planner, fetch-script, mppi"
 
 
 SHIPPED = sorted(glob.glob(os.path.join(ROOT, "demos", "*.npz")))
@@ -92,8 +93,8 @@ def test_shipped_demonstrations(path):
 
 def test_hopper_demonstrations_are_shipped():
     names = {os.path.basename(p) for p in SHIPPED}
-    assert "Hopper-v5_1traj.npz" in names
+    assert "Hopper-v5.npz" in names
     pools = [p for p in SHIPPED if os.path.basename(p).startswith("Hopper-v5_pool")]
     assert pools and json.loads(str(load(pools[0])["metadata"]))["num_trajectories"] >= 25
-    one = json.loads(str(load(os.path.join(ROOT, "demos", "Hopper-v5_1traj.npz"))["metadata"]))
+    one = json.loads(str(load(os.path.join(ROOT, "demos", "Hopper-v5.npz"))["metadata"]))
     assert one["num_transitions"] == 1000

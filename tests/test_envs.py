@@ -1,0 +1,134 @@
+"""faopd_envs: each goal task constructs, resets and steps through `module:EnvId`, reports success on a
+hand-made success and failure, and widens its initial-state spread with a larger noise ratio."""
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import faopd_envs  # noqa: F401  (registers the tasks)
+
+TASKS = {"faopd_envs:Maze2d-v0": (6, 2, 400), "faopd_envs:FetchPick-v0": (16, 4, 50),
+         "faopd_envs:HandRotate-v0": (65, 20, 50), "faopd_envs:AntGoal-v0": (33, 8, 100)}
+
+
+def task_of(env, cls):
+    while not isinstance(env, cls):
+        env = env.env
+    return env
+
+
+@pytest.mark.parametrize("env_id", TASKS)
+def test_spaces_reset_step(env_id):
+    obs_dim, act_dim, horizon = TASKS[env_id]
+    env = gym.make(env_id)
+    assert env.observation_space.shape == (obs_dim,) and env.action_space.shape == (act_dim,)
+    assert env.spec.max_episode_steps == horizon
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (obs_dim,) and np.isfinite(obs).all() and info["success"] is False
+    obs2, _ = env.reset(seed=0)
+    assert np.allclose(obs, obs2)  # seeded resets are reproducible
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert obs.shape == (obs_dim,) and np.isfinite(obs).all() and isinstance(info["success"], bool)
+    env.close()
+
+
+def test_maze_success_and_failure():
+    env = gym.make("faopd_envs:Maze2d-v0")
+    env.reset(seed=0, options={"start_cell": (1, 1), "goal_cell": (1, 1)})  # start in the goal's cell
+    _, reward, terminated, _, info = env.step(np.zeros(2))
+    assert info["success"] and terminated and reward == 1.0
+    obs, _ = env.reset(seed=0, options={"start_cell": (1, 1), "goal_cell": (6, 6)})  # opposite corner
+    for _ in range(20):
+        obs, reward, terminated, _, info = env.step(np.zeros(2))
+    assert not info["success"] and not terminated and reward == 0.0
+    assert np.linalg.norm(obs[:2] - obs[4:]) > 5
+
+
+def test_maze_coverage_subsets_are_nested():
+    cells = {c: set(faopd_envs.maze_cells(c)) for c in (0.25, 0.5, 0.75, 1.0)}
+    assert cells[0.25] < cells[0.5] < cells[0.75] < cells[1.0]
+    assert len(cells[1.0]) == sum(row.count(0) for row in faopd_envs.MEDIUM_MAZE)
+    env = gym.make("faopd_envs:Maze2d-v0", coverage=0.25)
+    starts = set()
+    for seed in range(40):
+        env.reset(seed=seed)
+        starts |= {task_of(env, faopd_envs.Maze2d).start_cell, task_of(env, faopd_envs.Maze2d).goal_cell}
+    assert starts <= cells[0.25]
+
+
+def test_fetch_success_and_failure():
+    env = gym.make("faopd_envs:FetchPick-v0")
+    obs, _ = env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.zeros(4))
+    assert not info["success"] and not terminated  # the goal is 0.15 above the table, the object on it
+    sim = env.unwrapped
+    qpos = sim._utils.get_joint_qpos(sim.model, sim.data, "object0:joint").copy()
+    qpos[:3] = sim.goal  # place the object at the goal by hand
+    sim._utils.set_joint_qpos(sim.model, sim.data, "object0:joint", qpos)
+    mujoco.mj_forward(sim.model, sim.data)
+    obs, reward, terminated, _, info = env.step(np.zeros(4))
+    assert info["success"] and terminated and reward == 1.0
+    assert np.linalg.norm(obs[3:6] - obs[13:16]) < 0.05
+
+
+def test_hand_success_and_failure():
+    env = gym.make("faopd_envs:HandRotate-v0")
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.zeros(20))
+    assert not info["success"] and not terminated  # start within ±15°, target ≥ 45° away from 0
+    sim = env.unwrapped
+    qpos = sim._utils.get_joint_qpos(sim.model, sim.data, "object:joint").copy()
+    qpos[3:] = sim.goal[3:]  # turn the block to the target yaw by hand
+    sim._utils.set_joint_qpos(sim.model, sim.data, "object:joint", qpos)
+    sim._utils.set_joint_qvel(sim.model, sim.data, "object:joint", np.zeros(6))
+    mujoco.mj_forward(sim.model, sim.data)
+    _, reward, terminated, _, info = env.step(np.zeros(20))
+    assert info["success"] and terminated and reward == 1.0
+
+
+def test_ant_success_is_latched_and_episodes_do_not_end_early():
+    env = gym.make("faopd_envs:AntGoal-v0")
+    env.reset(seed=0)
+    task = task_of(env, faopd_envs.AntGoal)
+    assert abs(np.linalg.norm(task.goal) - 5.0) < 1e-9 and task.goal[1] >= 0  # direction in [0, π]
+    _, _, terminated, _, info = env.step(np.zeros(8))
+    assert not info["success"] and not terminated
+    data = env.unwrapped.data
+    data.qpos[:2] = task.goal  # carry the torso to the goal
+    _, _, _, _, info = env.step(np.zeros(8))
+    assert info["success"]
+    data.qpos[:2] = 0.0  # and away again: success stays (latched)
+    data.qpos[2] = -1.0  # upside down below the floor would end Ant-v5's episode; not this task's
+    steps = 2
+    while True:
+        _, _, terminated, truncated, info = env.step(np.zeros(8))
+        steps += 1
+        assert info["success"] and not terminated
+        if truncated:
+            break
+    assert steps == 100
+
+
+def initial_spread(env_id, ratio, n=25):
+    """Std over resets of the quantity each task randomises initially (both noise ratios set to `ratio`)."""
+    env = gym.make(env_id, init_noise_ratio=ratio, goal_noise_ratio=ratio)
+    values = []
+    for seed in range(n):
+        obs, _ = env.reset(seed=seed)
+        if "Maze2d" in env_id:  # jitter of the start and goal around their cell centres
+            values.append(np.r_[obs[:2] % 1.0, obs[4:6] % 1.0] - 0.5)  # cell centres lie at k + 0.5
+        elif "Fetch" in env_id:
+            values.append(np.r_[obs[3:5], obs[13:15]])
+        elif "Hand" in env_id:
+            values.append(np.r_[obs[57:61], obs[61:65]])  # block and target quaternions
+        else:
+            values.append(np.r_[obs[:15], obs[29:31]])
+    return float(np.std(np.array(values), axis=0).mean())
+
+
+@pytest.mark.parametrize("env_id", TASKS)
+def test_larger_noise_ratio_widens_initial_states(env_id):
+    narrow, wide = initial_spread(env_id, 1.0), initial_spread(env_id, 2.0)
+    assert wide > 1.4 * narrow, (narrow, wide)
