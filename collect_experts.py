@@ -23,6 +23,7 @@ import shlex
 import signal
 import sys
 import time
+import zlib
 from dataclasses import dataclass
 from typing import Optional
 
@@ -92,6 +93,15 @@ class Args:
     demo_env_kwargs: Optional[str] = None
     """JSON env kwargs for the demonstration rollouts only (e.g. Maze2d `{"coverage": 0.25}`); the expert's
     evaluation uses --env-kwargs"""
+    expert_action_noise: float = 0.0
+    """std of Gaussian noise added to the expert's actions, in its evaluation and demonstrations alike: a
+    sub-optimal demonstrator made from a good one (the Walker2d robustness study's experts 1–5)"""
+    demo_closest_return: Optional[float] = None
+    """keep only the demonstration episode whose return is closest to this (the robustness study's targets)"""
+    demo_success_only: bool = False
+    """keep only the demonstration episodes that succeed (goal tasks)"""
+    write_pool: bool = True
+    """also write the whole pool as `{env}_pool{n}.npz` (off where it would only duplicate the default file)"""
     demo_name: Optional[str] = None
     """write only the pool, as `{demo_dir}/{env}_{demo_name}.npz` (e.g. the Maze2d coverage sets)"""
     demo_dir: str = "demos"
@@ -1121,8 +1131,14 @@ if __name__ == "__main__":
         act, ck = load_expert_policy(expert_path, probe.action_space, int(np.prod(probe.observation_space.shape)))
         probe.close()
         make_act = None
+        if args.expert_action_noise > 0:
+            noise_rng, clean_act = np.random.default_rng(args.seed), act
+            act = lambda o: clean_act(o) + args.expert_action_noise * noise_rng.normal(size=probe.action_space.shape)  # noqa
     # The expert's score, measured now on separate evaluation episodes (deterministic, seeds ≠ the demos').
-    progress = os.path.join("runs", "experts", f"{safe_env}__{args.algo}__{args.seed}")
+    # Progress files of the slow planners, keyed by everything that shapes the episodes.
+    key = json.dumps([env_kwargs, args.demo_env_kwargs, args.mppi_samples, args.mppi_horizon, args.mppi_sigma,
+                      args.mppi_temperature, args.mppi_knots], sort_keys=True)
+    progress = os.path.join("runs", "experts", f"{safe_env}__{args.algo}__{args.seed}__{zlib.crc32(key.encode()):08x}")
     evaluation = rollout_episodes(args.env_id, env_kwargs, act, args.eval_episodes, seed=10_000 + args.seed,
                                   make_act=make_act, progress_path=planner and progress + "_eval.npz",
                                   label="expert evaluation")
@@ -1135,9 +1151,12 @@ if __name__ == "__main__":
     episodes = rollout_episodes(args.env_id, demo_kwargs, act, args.num_demo_episodes, seed=100_000 + args.seed,
                                 make_act=make_act, progress_path=planner and progress + f"_demos{demo_tag}.npz",
                                 label="demonstrations")
-    kept = [e for e in episodes if len(e["rewards"]) >= args.demo_min_length]
+    kept = [e for e in episodes if len(e["rewards"]) >= args.demo_min_length
+            and (e["successes"].max() > 0 or not args.demo_success_only)]
     if not kept:
         sys.exit(f"error: no expert episode reached --demo-min-length {args.demo_min_length}; train longer")
+    if args.demo_closest_return is not None:
+        kept = [min(kept, key=lambda e: abs(e["rewards"].sum() - args.demo_closest_return))]
     returns = [e["rewards"].sum() for e in kept]
     print(f"rolled out {len(episodes)} expert episodes, kept {len(kept)}: return {np.mean(returns):.1f} ± "
           f"{np.std(returns):.1f}")
@@ -1145,7 +1164,7 @@ if __name__ == "__main__":
                     expert_algo=args.algo if planner else ("sac" if "actor" in ck else "ppo"),
                     expert_eval_return=float(np.mean(eval_returns)), expert_eval_return_std=float(np.std(eval_returns)),
                     expert_eval_success_rate=eval_success, expert_eval_episodes=len(evaluation),
-                    expert_train_steps=ck.get("global_step"),
+                    expert_train_steps=ck.get("global_step"), expert_action_noise=args.expert_action_noise,
                     seed=args.seed, command="python " + " ".join(shlex.quote(a) for a in sys.argv),
                     created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     if args.demo_name:
@@ -1161,6 +1180,8 @@ if __name__ == "__main__":
             sys.exit(f"error: --default-demo {args.default_demo!r} is none of --demo-sizes {args.demo_sizes!r} or pool")
         names[args.default_demo] = f"{safe_env}.npz"  # the file every script loads by default
     for key, subset in subsets.items():
+        if key == "pool" and not args.write_pool and names[key] != f"{safe_env}.npz" and not args.demo_name:
+            continue
         path = os.path.join(args.demo_dir, names[key])
         meta = write_demonstrations(path, subset, metadata)
         print(f"wrote {path}: {meta['num_trajectories']} trajectories, {meta['num_transitions']} transitions, "

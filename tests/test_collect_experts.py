@@ -91,6 +91,62 @@ def test_shipped_demonstrations(path):
         assert meta["mean_return"] >= 3000 and min(meta["returns"]) >= 3000
 
 
+# Expert-quality bars of issue 3 (success rate over ≥ 100 evaluation episodes for the goal tasks).
+QUALITY = {"Hopper-v5": ("expert_eval_return", 3000, 10), "Walker2d-v5": ("expert_eval_return", 4000, 10),
+           "faopd_envs:Maze2d-v0": ("expert_eval_success_rate", 0.95, 100),
+           "faopd_envs:FetchPick-v0": ("expert_eval_success_rate", 0.95, 100),
+           "faopd_envs:HandRotate-v0": ("expert_eval_success_rate", 0.9, 100),
+           "faopd_envs:AntGoal-v0": ("expert_eval_success_rate", 0.9, 100)}
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[os.path.basename(p) for p in SHIPPED])
+def test_shipped_experts_meet_the_quality_bar(path):
+    meta = json.loads(str(load(path)["metadata"]))
+    key, bar, episodes = QUALITY[meta["env_id"]]
+    assert meta[key] >= bar and meta["expert_eval_episodes"] >= episodes
+
+
+def test_every_task_has_its_default_dataset():
+    for env_id in QUALITY:
+        assert os.path.exists(os.path.join(ROOT, "demos", env_id.replace(":", "_") + ".npz")), env_id
+
+
+@pytest.mark.parametrize("env_id,algo,extra", [
+    ("faopd_envs:Maze2d-v0", "maze-planner", []),
+    ("faopd_envs:FetchPick-v0", "fetch-script", []),
+    ("faopd_envs:AntGoal-v0", "mppi", ["--mppi-samples", "4", "--mppi-horizon", "3", "--mppi-knots", "2"])])
+def test_planner_experts_write_demonstrations(tmp_path, env_id, algo, extra):
+    proc = run_script("collect_experts.py", "--env-id", env_id, "--algo", algo, *extra, "--eval-episodes", "2",
+                      "--num-demo-episodes", "3", "--demo-sizes", "2,30transitions", "--default-demo", "2",
+                      cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    safe = env_id.replace(":", "_")
+    default = check_demo_file(str(tmp_path / "demos" / f"{safe}.npz"))
+    assert default["num_trajectories"] == 2 and default["expert_algo"] == algo
+    cut = check_demo_file(str(tmp_path / "demos" / f"{safe}_30transitions.npz"))
+    assert cut["num_transitions"] == 30
+    if algo != "mppi":  # the scripted experts succeed every time
+        assert default["success_rate"] == 1.0 and default["expert_eval_success_rate"] == 1.0
+
+
+def test_planner_collection_resumes(tmp_path):
+    """Finished episodes are saved as they come; a restarted collection reuses them and runs only the rest."""
+    progress = str(tmp_path / "progress.npz")
+    first = ce.rollout_episodes("faopd_envs:Maze2d-v0", {}, None, 2, seed=7, make_act=ce.maze_planner,
+                                progress_path=progress)
+    calls = []
+
+    def counting_planner(env):
+        act, reset = ce.maze_planner(env)
+        return (lambda obs: calls.append(1) or act(obs)), reset
+
+    again = ce.rollout_episodes("faopd_envs:Maze2d-v0", {}, None, 3, seed=7, make_act=counting_planner,
+                                progress_path=progress)
+    assert len(again) == 3 and len(calls) == len(again[2]["actions"])  # only the third episode was run
+    for a, b in zip(first, again[:2]):
+        assert np.array_equal(a["observations"], b["observations"])
+
+
 def test_hopper_demonstrations_are_shipped():
     names = {os.path.basename(p) for p in SHIPPED}
     assert "Hopper-v5.npz" in names
