@@ -218,14 +218,23 @@ def normalized_table(records, refs):
     return "\n".join(lines) + f"\n\nNormalised score = (score − random) / (expert − random). {refs_line}.\n"
 
 
+REFERENCE_ALGORITHM = "ppo-true-reward"  # the plain PPO: SPS ratios are taken against it, per task
+
+
 def runs_table(records):
-    lines = ["| run | budget | final score | median SPS | wall-clock |", "|---|---|---|---|---|"]
+    reference = {r["task"]: np.median([q["sps_median"] for q in records
+                                       if q["task"] == r["task"] and q["algorithm"] == REFERENCE_ALGORITHM])
+                 for r in records if any(q["algorithm"] == REFERENCE_ALGORITHM for q in records)}
+    lines = ["| run | budget | final score | median SPS | SPS / plain PPO | wall-clock |", "|---|---|---|---|---|---|"]
     for r in records:
         sps = "–" if np.isnan(r["sps_median"]) else f"{r['sps_median']:.0f}"
+        ratio = r["sps_median"] / reference[r["task"]] if r["task"] in reference else np.nan
         lines.append(f"| {r['run_id']} | {budget_of([r])} | {fmt(final_score(r), metric_of(r['task']))} | {sps} | "
-                     f"{r['wall_s'] / 60:.1f} min |")
+                     f"{'–' if np.isnan(ratio) else f'{ratio:.2f}'} | {r['wall_s'] / 60:.1f} min |")
     return "\n".join(lines) + "\n\nSPS: env steps per second of training (evaluation excluded), median over the " \
-                              "run; runs that shared the machine slow each other down.\n"
+                              f"run; the ratio divides it by the median SPS of `{REFERENCE_ALGORITHM}` (the plain " \
+                              "PPO of collect_experts.py) on the same task. Runs that shared the machine slow each " \
+                              "other down.\n"
 
 
 def plot_task(records, task, path):

@@ -1,12 +1,16 @@
 """faopd_envs: each goal task constructs, resets and steps through `module:EnvId`, reports success on a
 hand-made success and failure, and widens its initial-state spread with a larger noise ratio."""
 
+import json
+import os
+
 import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
 
 import faopd_envs  # noqa: F401  (registers the tasks)
+from conftest import ROOT, TINY, run_dirs, run_script
 
 TASKS = {"faopd_envs:Maze2d-v0": (6, 2, 400), "faopd_envs:FetchPick-v0": (16, 4, 50),
          "faopd_envs:HandRotate-v0": (65, 20, 50), "faopd_envs:AntGoal-v0": (33, 8, 100)}
@@ -132,3 +136,16 @@ def initial_spread(env_id, ratio, n=25):
 def test_larger_noise_ratio_widens_initial_states(env_id):
     narrow, wide = initial_spread(env_id, 1.0), initial_spread(env_id, 2.0)
     assert wide > 1.4 * narrow, (narrow, wide)
+
+
+@pytest.mark.parametrize("env_id", list(TASKS) + ["Walker2d-v5"])
+def test_faopd_starts_on_each_task_with_its_shipped_demonstrations(tmp_path, env_id):
+    """`faopd_ppo.py --env-id <task>` runs a tiny budget on the task's default dataset (demos/{env}.npz)."""
+    demo = os.path.join(ROOT, "demos", env_id.replace(":", "_") + ".npz")
+    proc = run_script("faopd_ppo.py", "--env-id", env_id, "--demo-path", demo, *TINY, "--num-samples", "4",
+                      "--fm-num-steps", "4", "--disc-epochs", "1", "--total-timesteps", "128", "--eval-every", "0",
+                      cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    final = json.load(open(os.path.join(run_dir, "final.json")))
+    assert final["env_id"] == env_id and 0.0 <= final["success_rate"] <= 1.0 and final["episodes"] == 2

@@ -1,12 +1,15 @@
-"""smoke profile: every script on every task for a few thousand steps (a few minutes on 2 cores). It checks
-that everything runs and writes its outputs, not that anything learns.
+"""smoke profile: every script on every task for a few thousand steps (≈ 10 min on 2 cores), each with the
+task's shipped default demonstrations. It checks that everything runs and writes its outputs, not that anything
+learns.
 
     python benchmark/run.py smoke
 """
 
 STUDY = "smoke"
 SEEDS = [1]
-TASKS = {"Hopper-v5": {"steps": 4096, "gradient_steps": 200}}
+TASKS = {task: {"steps": 4096, "gradient_steps": 200} for task in (
+    "Hopper-v5", "Walker2d-v5", "faopd_envs:Maze2d-v0", "faopd_envs:FetchPick-v0", "faopd_envs:HandRotate-v0",
+    "faopd_envs:AntGoal-v0")}
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py --fm-num-steps 10 --num-samples 10 --disc-epochs 2",
     "gail": "gail_ppo.py --variant gail",

@@ -1,0 +1,23 @@
+"""Throughput of every PPO-based script next to the plain PPO (issue: teacher/discriminator overhead): Hopper-v5,
+131,072 env steps (32 iterations of 32 × 128), no intermediate evaluation, 1 seed. Run it alone on the machine
+with one worker (`--workers 1`), so that no two runs share a core and each sees the same machine:
+
+    python benchmark/run.py sps --workers 1
+
+runs.md then lists each script's median SPS; divide by ppo-true-reward's for the overhead ratio.
+"""
+
+STUDY = "sps"
+SEEDS = [1]
+TASKS = {"Hopper-v5": {"steps": 131_072}}
+ALGORITHMS = {
+    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 "
+                       "--demo-dir runs/benchmark/sps/demos --expert-dir runs/benchmark/sps/experts",
+    "fa-opd": "faopd_ppo.py",
+    "gail": "gail_ppo.py --variant gail",
+    "vail": "gail_ppo.py --variant vail",
+    "wail": "gail_ppo.py --variant wail",
+    "airl": "gail_ppo.py --variant airl",
+    "drail": "drail_ppo.py",
+}
+COMMON = "--eval-every 0 --eval-episodes 2"
