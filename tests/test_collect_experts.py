@@ -102,8 +102,20 @@ QUALITY = {"Hopper-v5": ("expert_eval_return", 3000, 10), "Walker2d-v5": ("exper
 @pytest.mark.parametrize("path", SHIPPED, ids=[os.path.basename(p) for p in SHIPPED])
 def test_shipped_experts_meet_the_quality_bar(path):
     meta = json.loads(str(load(path)["metadata"]))
+    if meta.get("expert_action_noise", 0) > 0:
+        pytest.skip("a deliberately sub-optimal demonstrator (robustness study): see the next test")
     key, bar, episodes = QUALITY[meta["env_id"]]
     assert meta[key] >= bar and meta["expert_eval_episodes"] >= episodes
+
+
+def test_suboptimal_walker_experts_increase_in_quality():
+    metas = [json.loads(str(load(os.path.join(ROOT, "demos", f"Walker2d-v5_expert{i}.npz"))["metadata"]))
+             for i in range(1, 6)]
+    noise = [m["expert_action_noise"] for m in metas]
+    returns = [m["mean_return"] for m in metas]  # the one demonstrated trajectory of each
+    assert noise == sorted(noise, reverse=True) and noise[-1] == 0.0
+    assert returns == sorted(returns) and returns[0] < 500 and returns[-1] > 4000
+    assert all(m["num_trajectories"] == 1 for m in metas)
 
 
 def test_every_task_has_its_default_dataset():
