@@ -289,12 +289,14 @@ def write_report(grid, runs, workdir=REPO, update_readme=False):
     for task in tasks:
         plot_task(records, task, os.path.join(out_dir, f"curves_{task.replace(':', '_')}.png"))
     finished = f"{len(records)} of {len(runs)} runs finished"
+    sections = {"table": f"#### Final performance\n\n{parts['table.md']}\n",
+                "normalized": f"#### Expert-normalised scores\n\n{parts['normalized.md']}\n",
+                "curves": "#### Learning curves\n\n" + "".join(
+                    f"![{t}](benchmark/results/{grid.STUDY}/curves_{t.replace(':', '_')}.png)\n" for t in tasks) + "\n",
+                "runs": f"#### Runs\n\n{parts['runs.md']}"}
     report = (f"### Study `{grid.STUDY}` ({finished})\n\nMade by `python benchmark/run.py {grid.STUDY}` "
               f"(grid: benchmark/grids/{grid.STUDY}.py; report only: `python benchmark/report.py {grid.STUDY}`).\n\n"
-              f"#### Final performance\n\n{parts['table.md']}\n#### Expert-normalised scores\n\n"
-              f"{parts['normalized.md']}\n#### Learning curves\n\n"
-              + "".join(f"![{t}](benchmark/results/{grid.STUDY}/curves_{t.replace(':', '_')}.png)\n" for t in tasks)
-              + f"\n#### Runs\n\n{parts['runs.md']}")
+              + "".join(sections[k] for k in getattr(grid, "REPORT_SECTIONS", sections)))
     open(os.path.join(out_dir, "report.md"), "w").write(report)
     if update_readme:
         replace_readme_block(grid.STUDY, report)

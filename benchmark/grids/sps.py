@@ -21,3 +21,4 @@ ALGORITHMS = {
     "drail": "drail_ppo.py",
 }
 COMMON = "--eval-every 0 --eval-episodes 2"
+REPORT_SECTIONS = ("runs",)  # the scores after 131k steps mean nothing; the SPS column is the point
