@@ -1,8 +1,11 @@
-"""Train an expert with the true reward and write its demonstrations (FA-OPD, SPEC §3).
+"""Make an expert for a task and write its demonstrations (FA-OPD, SPEC §3).
 
-    python collect_experts.py --env-id Hopper-v5                  # SAC expert, then demos
-    python collect_experts.py --env-id Hopper-v5 --algo ppo       # plain PPO on the true reward
+    python collect_experts.py --env-id Hopper-v5                  # the task's recipe (RECIPES): PPO, then demos
+    python collect_experts.py --env-id Hopper-v5 --algo sac       # SAC on the true reward instead
     python collect_experts.py --env-id Hopper-v5 --skip-training  # demos from the saved expert
+    python collect_experts.py --env-id faopd_envs:HandRotate-v0   # a planner (MPPI): no training, demos directly
+
+Each task's recipe (RECIPES, below) sets the defaults that made the shipped expert and dataset; flags override.
 
 The expert is trained with the environment's true reward (the imitation scripts never see it), evaluated
 deterministically every `eval_every` steps, and the best checkpoint by that evaluation is kept in
@@ -634,6 +637,36 @@ def make_mppi(args):
 
 PLANNERS = {"maze-planner": lambda args: maze_planner, "fetch-script": lambda args: fetch_script, "mppi": make_mppi}
 
+# Each task's recipe: the defaults `python collect_experts.py --env-id <id>` starts from (any flag overrides
+# them). They make the shipped experts and datasets; times measured on this 2-core machine (README "Tasks").
+LOCOMOTION = dict(algo="ppo", eval_every=100_000, num_demo_episodes=30, demo_min_length=1000)
+RECIPES = {
+    "Hopper-v5": dict(LOCOMOTION, total_timesteps=3_000_000, demo_sizes="1"),
+    "Walker2d-v5": dict(LOCOMOTION, total_timesteps=2_000_000,
+                        demo_sizes="1,1000transitions,1500transitions,2000transitions,2500transitions"),
+    "faopd_envs:Maze2d-v0": dict(algo="maze-planner", eval_episodes=100, num_demo_episodes=100, demo_sizes="",
+                                 demo_env_kwargs='{"coverage": 0.25}', default_demo="pool", write_pool=False),
+    "faopd_envs:FetchPick-v0": dict(algo="fetch-script", eval_episodes=100, num_demo_episodes=520,
+                                    demo_sizes="10000transitions", default_demo="10000transitions", write_pool=False),
+    "faopd_envs:HandRotate-v0": dict(algo="mppi", eval_episodes=100, num_demo_episodes=660,
+                                     demo_sizes="10000transitions", default_demo="10000transitions",
+                                     write_pool=False, demo_success_only=True),
+    "faopd_envs:AntGoal-v0": dict(algo="mppi", mppi_samples=16, mppi_horizon=10, mppi_temperature=0.1,
+                                  mppi_knots=4, eval_episodes=100, num_demo_episodes=50, demo_sizes="",
+                                  default_demo="pool", write_pool=False, demo_success_only=True),
+}
+
+
+def parse_args():
+    """tyro's parse, with the defaults of the task's recipe (if it has one) in place of the generic ones."""
+    argv, env_id = sys.argv[1:], Args.env_id
+    for i, arg in enumerate(argv):
+        if arg == "--env-id" and i + 1 < len(argv):
+            env_id = argv[i + 1]
+        elif arg.startswith("--env-id="):
+            env_id = arg.split("=", 1)[1]
+    return tyro.cli(Args, default=Args(env_id=env_id, **RECIPES.get(env_id, {})))
+
 
 def first_transitions(episodes, n):
     """The first n transitions of a list of episodes: whole episodes, then the start of the next one, cut and
@@ -1087,7 +1120,7 @@ def load_expert_policy(expert_path, action_space, obs_dim):
 
 
 if __name__ == "__main__":
-    args = tyro.cli(Args)
+    args = parse_args()
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)

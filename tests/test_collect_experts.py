@@ -48,7 +48,8 @@ def check_demo_file(path):
 def test_tiny_expert_run_writes_demonstrations(tmp_path, algo, extra):
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--algo", algo, *extra,
                       "--total-timesteps", "512", "--eval-every", "256", "--eval-episodes", "2",
-                      "--num-demo-episodes", "3", "--demo-sizes", "1,2", "--checkpoint-every", "256", cwd=tmp_path)
+                      "--num-demo-episodes", "3", "--demo-min-length", "0", "--demo-sizes", "1,2", "--checkpoint-every", "256",
+                      cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert os.path.exists(tmp_path / "experts" / "Hopper-v5" / "expert.pt")
     pool = glob.glob(str(tmp_path / "demos" / "Hopper-v5_pool3.npz"))
@@ -59,19 +60,30 @@ def test_tiny_expert_run_writes_demonstrations(tmp_path, algo, extra):
     assert check_demo_file(str(tmp_path / "demos" / "Hopper-v5_2traj.npz"))["num_trajectories"] == 2
     # --skip-training re-rolls the saved expert deterministically: the same first trajectory again.
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--algo", algo, "--skip-training",
-                      "--num-demo-episodes", "1", "--demo-dir", "again", cwd=tmp_path)
+                      "--num-demo-episodes", "1", "--demo-min-length", "0", "--demo-dir", "again", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     again = load(str(tmp_path / "again" / "Hopper-v5.npz"))
     assert np.allclose(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5.npz"))["actions"])
 
 
 def test_sac_resumes_after_interruption(tmp_path):
-    common = ["--env-id", "Hopper-v5", "--learning-starts", "100", "--sac-batch-size", "32", "--eval-every", "0",
-              "--eval-episodes", "1", "--num-demo-episodes", "1", "--checkpoint-every", "200"]
+    common = ["--env-id", "Hopper-v5", "--algo", "sac", "--demo-min-length", "0", "--learning-starts", "100",
+              "--sac-batch-size", "32", "--eval-every", "0", "--eval-episodes", "1", "--num-demo-episodes", "1",
+              "--checkpoint-every", "200"]
     assert run_script("collect_experts.py", *common, "--total-timesteps", "200", cwd=tmp_path).returncode == 0
     proc = run_script("collect_experts.py", *common, "--total-timesteps", "400", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "resumed from" in proc.stdout and "at step 200" in proc.stdout
+
+
+def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
+    monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "faopd_envs:AntGoal-v0"])
+    args = ce.parse_args()
+    assert (args.algo, args.mppi_samples, args.mppi_knots, args.num_demo_episodes) == ("mppi", 16, 4, 50)
+    monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id=faopd_envs:AntGoal-v0", "--mppi-samples", "8"])
+    assert ce.parse_args().mppi_samples == 8
+    monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "Pendulum-v1"])  # no recipe: generic
+    assert (ce.parse_args().algo, ce.parse_args().demo_min_length) == ("sac", 0)
 
 
 def test_unknown_algo_is_a_clear_error(tmp_path):

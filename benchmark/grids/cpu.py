@@ -18,7 +18,7 @@ ALGORITHMS = {
     "fp": "bc_flow.py",
     "dp": "bc_diffusion.py",
     # The plain PPO that trains the experts, on the true reward: the SPS reference (and an upper bound).
-    "ppo-true-reward": {"command": "collect_experts.py --algo ppo --num-demo-episodes 1 "
+    "ppo-true-reward": {"command": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 "
                                    "--demo-dir runs/benchmark/cpu/demos_{seed} --expert-dir runs/benchmark/cpu/experts_{seed}",
                         "seeds": [1]},
 }
