@@ -1187,7 +1187,8 @@ if __name__ == "__main__":
     kept = [e for e in episodes if len(e["rewards"]) >= args.demo_min_length
             and (e["successes"].max() > 0 or not args.demo_success_only)]
     if not kept:
-        sys.exit(f"error: no expert episode reached --demo-min-length {args.demo_min_length}; train longer")
+        sys.exit(f"error: no demonstration episode was kept (--demo-min-length {args.demo_min_length}"
+                 f"{', --demo-success-only' if args.demo_success_only else ''}); improve the expert or relax these")
     if args.demo_closest_return is not None:
         kept = [min(kept, key=lambda e: abs(e["rewards"].sum() - args.demo_closest_return))]
     returns = [e["rewards"].sum() for e in kept]

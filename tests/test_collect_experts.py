@@ -138,7 +138,8 @@ def test_every_task_has_its_default_dataset():
 @pytest.mark.parametrize("env_id,algo,extra", [
     ("faopd_envs:Maze2d-v0", "maze-planner", []),
     ("faopd_envs:FetchPick-v0", "fetch-script", []),
-    ("faopd_envs:AntGoal-v0", "mppi", ["--mppi-samples", "4", "--mppi-horizon", "3", "--mppi-knots", "2"])])
+    ("faopd_envs:AntGoal-v0", "mppi", ["--mppi-samples", "4", "--mppi-horizon", "3", "--mppi-knots", "2",
+                                       "--no-demo-success-only"])])  # a planner this small rarely succeeds
 def test_planner_experts_write_demonstrations(tmp_path, env_id, algo, extra):
     proc = run_script("collect_experts.py", "--env-id", env_id, "--algo", algo, *extra, "--eval-episodes", "2",
                       "--num-demo-episodes", "3", "--demo-sizes", "2,30transitions", "--default-demo", "2",
