@@ -648,7 +648,7 @@ RECIPES = {
                                  demo_env_kwargs='{"coverage": 0.25}', default_demo="pool", write_pool=False),
     "faopd_envs:FetchPick-v0": dict(algo="fetch-script", eval_episodes=100, num_demo_episodes=520,
                                     demo_sizes="10000transitions", default_demo="10000transitions", write_pool=False),
-    "faopd_envs:HandRotate-v0": dict(algo="mppi", eval_episodes=100, num_demo_episodes=660,
+    "faopd_envs:HandRotate-v0": dict(algo="mppi", eval_episodes=100, num_demo_episodes=610,
                                      demo_sizes="10000transitions", default_demo="10000transitions",
                                      write_pool=False, demo_success_only=True),
     "faopd_envs:AntGoal-v0": dict(algo="mppi", mppi_samples=16, mppi_horizon=10, mppi_temperature=0.1,
