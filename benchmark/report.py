@@ -125,7 +125,7 @@ def main_table(records, grid):
             if rs:
                 scores = np.array([final_score(r) for r in rs])
                 cells.append(f"{fmt(scores.mean(), metric)} ± {fmt(scores.std(), metric)} "
-                             f"({len(rs)} seeds, {budget_of(rs)})")
+                             f"({seeds(rs)}, {budget_of(rs)})")
             else:
                 cells.append("–")
             paper = PAPER.get(paper_method(algo) or "", {}).get(paper_task(task) or "")
@@ -237,6 +237,10 @@ def runs_table(records):
                               "other down.\n"
 
 
+def seeds(rs):
+    return f"{len(rs)} seed{'s' if len(rs) != 1 else ''}"
+
+
 def plot_task(records, task, path):
     import matplotlib
 
@@ -253,14 +257,15 @@ def plot_task(records, task, path):
         if "gradient_steps" in rs[0]:  # offline: no env steps; its final score as a dashed line
             finals = np.array([final_score(r) for r in rs])
             x = np.array([0, x_max]) / 1e6
-            line, = ax.plot(x, [finals.mean()] * 2, linestyle="--", label=f"{algo} (offline, final; {len(rs)} seeds)")
+            line, = ax.plot(x, [finals.mean()] * 2, linestyle="--", label=f"{algo} (offline, final; {seeds(rs)})")
             ax.fill_between(x, finals.mean() - finals.std(), finals.mean() + finals.std(), alpha=0.12,
                             color=line.get_color())
             continue
         steps = sorted(set.intersection(*[set(s for s, _ in r["curve_metric"]) for r in rs]))
         values = np.array([[dict(r["curve_metric"])[s] for s in steps] for r in rs])
         mean, std = values.mean(0), values.std(0)
-        line, = ax.plot(np.array(steps) / 1e6, mean, label=f"{algo} ({len(rs)} seeds)")
+        line, = ax.plot(np.array(steps) / 1e6, mean, marker="o" if len(steps) < 4 else None, markersize=4,
+                        label=f"{algo} ({seeds(rs)})")
         ax.fill_between(np.array(steps) / 1e6, mean - std, mean + std, alpha=0.2, color=line.get_color())
     ax.set_xlabel("environment steps (millions)")
     ax.set_ylabel("evaluation success rate" if metric == "success_rate" else
