@@ -27,6 +27,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
+sys.path.insert(0, REPO)  # faopd_envs, for the random-policy scores of its tasks
 from summarize import load_record, read_sps  # noqa: E402
 
 # Paper's main table (SPEC §4): final success rate or return, and the reference step budgets.

@@ -18,8 +18,9 @@ ALGORITHMS = {
     "fp": "bc_flow.py",
     "dp": "bc_diffusion.py",
     # The plain PPO that trains the experts, on the true reward: the SPS reference (and an upper bound).
-    "ppo-true-reward": {"command": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 "
-                                   "--demo-dir runs/benchmark/cpu/demos_{seed} --expert-dir runs/benchmark/cpu/experts_{seed}",
+    "ppo-true-reward": {"command": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 --no-demo-success-only "
+                                   "--demo-sizes '' --default-demo pool --demo-dir runs/benchmark/cpu/demos_{seed} "
+                                   "--expert-dir runs/benchmark/cpu/experts_{seed}",
                         "seeds": [1]},
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"

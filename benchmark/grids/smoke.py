@@ -19,7 +19,8 @@ ALGORITHMS = {
     "drail": "drail_ppo.py",
     "fp": "bc_flow.py",
     "dp": "bc_diffusion.py",
-    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 "
+    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 --no-demo-success-only "
+                       "--demo-sizes '' --default-demo pool "
                        "--demo-dir runs/benchmark/smoke/demos --expert-dir runs/benchmark/smoke/experts",
 }
 COMMON = "--num-envs 4 --num-steps 256 --num-minibatches 4 --update-epochs 2 --eval-every 0 --eval-episodes 2"

@@ -11,7 +11,8 @@ STUDY = "sps"
 SEEDS = [1]
 TASKS = {"Hopper-v5": {"steps": 131_072}}
 ALGORITHMS = {
-    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 "
+    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 --no-demo-success-only "
+                       "--demo-sizes '' --default-demo pool "
                        "--demo-dir runs/benchmark/sps/demos --expert-dir runs/benchmark/sps/experts",
     "fa-opd": "faopd_ppo.py",
     "gail": "gail_ppo.py --variant gail",
