@@ -581,12 +581,12 @@ def make_mppi(args):
             grid = np.linspace(0, 1, knots)
             interp = np.stack([np.interp(np.linspace(0, 1, horizon), grid, np.eye(knots)[i]) for i in range(knots)], 1)
         plan = np.zeros((horizon, model.nu))
+        rest_height = {}  # HandRotate: the block's height at reset (the drop penalty's reference)
         if isinstance(task, faopd_envs.HandRotate):
             substeps = sim.n_substeps
             lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
             to_ctrl = lambda a: np.clip((hi + lo) / 2 + a * (hi - lo) / 2, lo, hi)  # noqa: E731 (hand_env)
             adr = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object:joint")]
-            rest_height = {}
 
             def cost(qpos, actions):
                 target_conj = sim.goal[3:] * np.array([1.0, -1.0, -1.0, -1.0])
@@ -597,7 +597,6 @@ def make_mppi(args):
         else:
             substeps = sim.frame_skip
             to_ctrl = lambda a: a  # noqa: E731 (Ant: ctrl = action)
-            rest_height = {}
 
             def cost(qpos, actions):
                 distance = np.linalg.norm(qpos[..., :2] - task.goal, axis=-1)

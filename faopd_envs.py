@@ -128,7 +128,21 @@ def _fetch_pick_class():
     return FetchPickBase
 
 
-class FetchPick(gym.Wrapper):
+class _RobotGoalTask(gym.Wrapper):
+    """A gymnasium-robotics goal env as a flat task: observation `flat(obs_dict)`, reward 1 on success (else 0),
+    `info["success"]`, and the episode ends on success."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return self.flat(obs), {"success": bool(info.get("is_success", 0.0))}
+
+    def step(self, action):
+        obs, _, _, truncated, info = self.env.step(action)
+        success = bool(info["is_success"])
+        return self.flat(obs), float(success), success, truncated, {"success": success}
+
+
+class FetchPick(_RobotGoalTask):
     """Fetch pick-and-place (gymnasium-robotics FetchPickAndPlace-v4's model). Object at gripper_xy + (0, 0.1)
     + (U[−0.05, 0.05]·r, U[0, 0.04]·r); goal at gripper_xy + (0, −0.1) + (U[−0.05, 0.05]·g, U[−0.04, 0]·g),
     0.15 above the table. Observation (16): gripper position (3), object position (3), object − gripper (3),
@@ -143,15 +157,6 @@ class FetchPick(gym.Wrapper):
     def flat(obs):
         o = obs["observation"]
         return np.concatenate([o[:11], o[11:13], obs["desired_goal"]])
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return self.flat(obs), {"success": bool(info.get("is_success", 0.0))}
-
-    def step(self, action):
-        obs, _, _, truncated, info = self.env.step(action)
-        success = bool(info["is_success"])
-        return self.flat(obs), float(success), success, truncated, {"success": success}
 
 
 def _hand_rotate_class():
@@ -196,7 +201,7 @@ def _hand_rotate_class():
     return HandRotateBase
 
 
-class HandRotate(gym.Wrapper):
+class HandRotate(_RobotGoalTask):
     """Shadow hand, block rotation about z (HandManipulateBlockRotateZ-v1's model): initial yaw U(±π/12)·r,
     target yaw U[π/3 − π/12·g, π/3 + π/12·g] (= [π/4, 5π/12] at g = 1), position ignored. Observation (65):
     hand joint positions (24) and velocities (24), block velocity (6), block pose (7), target quaternion (4).
@@ -209,15 +214,6 @@ class HandRotate(gym.Wrapper):
     @staticmethod
     def flat(obs):
         return np.concatenate([obs["observation"], obs["desired_goal"][3:]])
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return self.flat(obs), {"success": bool(info.get("is_success", 0.0))}
-
-    def step(self, action):
-        obs, _, _, truncated, info = self.env.step(action)
-        success = bool(info["is_success"])
-        return self.flat(obs), float(success), success, truncated, {"success": success}
 
 
 class AntGoal(gym.Wrapper):

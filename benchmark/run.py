@@ -33,7 +33,7 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GRID_DIR = os.path.join(REPO, "benchmark", "grids")
@@ -50,7 +50,6 @@ class Run:
     seed: int
     argv: list           # the command, relative to the repository root
     cpus: float = 1.0
-    extra: dict = field(default_factory=dict)
 
     @property
     def exp_name(self):
