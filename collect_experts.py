@@ -854,7 +854,8 @@ def train_ppo(args, envs, run_name, expert_path):
 
     def evaluate_and_log(act, global_step):
         """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
-        returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
+        with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+            returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
         writer.add_scalar("eval/return", returns.mean(), global_step)
         writer.add_scalar("eval/success_rate", successes.mean(), global_step)
         with open(eval_csv, "a") as f:

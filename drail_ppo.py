@@ -121,10 +121,15 @@ class Args:
     # --- DRAIL: diffusion-model discriminator (SPEC §5) -----------------------------------------------------
     diffusion_steps: int = 1000
     """T of the DDPM schedule over the joint (s, a)"""
+    beta_schedule: str = "cosine"
+    """DDPM noise schedule: `cosine` (Nichol & Dhariwal 2021, as DRAIL's code) or `linear` (Ho et al. 2020)"""
     beta_start: float = 1e-4
-    """first β of the linear DDPM schedule"""
+    """first β of the linear DDPM schedule (--beta-schedule linear)"""
     beta_end: float = 0.02
-    """last β of the linear DDPM schedule"""
+    """last β of the linear DDPM schedule (--beta-schedule linear)"""
+    cond_every_layer: bool = True
+    """feed the diffusion step and the label to every hidden layer (DRAIL adds its step embedding to each
+    layer), not only to the first"""
     disc_hidden_size: int = 256
     """width of the ε-network's hidden layers"""
     disc_depth: int = 4
@@ -372,17 +377,33 @@ class DiffusionDiscriminator(nn.Module):
     def __init__(self, x_dim, args):
         super().__init__()
         self.T, self.time_dim = args.diffusion_steps, args.time_embed_dim
-        self.register_buffer("alpha_bars", torch.cumprod(1 - torch.linspace(args.beta_start, args.beta_end,
-                                                                              args.diffusion_steps), 0))
-        layers, d = [], x_dim + 2 * (args.time_embed_dim // 2) + 2
-        for _ in range(args.disc_depth):
-            layers += [nn.Linear(d, args.disc_hidden_size), nn.SiLU()]
+        self.register_buffer("alpha_bars", ddpm_alpha_bars(args))
+        self.cond_every_layer = args.cond_every_layer
+        cond_dim, d = 2 * (args.time_embed_dim // 2) + 2, x_dim
+        self.hidden = nn.ModuleList()
+        for i in range(args.disc_depth):
+            self.hidden.append(nn.Linear(d + (cond_dim if i == 0 or self.cond_every_layer else 0),
+                                         args.disc_hidden_size))
             d = args.disc_hidden_size
-        self.net = nn.Sequential(*layers, nn.Linear(d, x_dim))
+        self.out = nn.Linear(d, x_dim)
 
     def forward(self, x_k, k, c):
-        label = F.one_hot(c.long(), 2).float()
-        return self.net(torch.cat([x_k, time_embedding(k.float() / self.T, self.time_dim), label], 1))
+        cond = torch.cat([time_embedding(k.float() / self.T, self.time_dim), F.one_hot(c.long(), 2).float()], 1)
+        h = x_k
+        for i, layer in enumerate(self.hidden):
+            h = F.silu(layer(torch.cat([h, cond], 1) if i == 0 or self.cond_every_layer else h))
+        return self.out(h)
+
+
+def ddpm_alpha_bars(args):
+    """ᾱ_k = Π_{j≤k} (1 − β_j) for k = 0 … T−1 of the chosen schedule."""
+    T = args.diffusion_steps
+    if args.beta_schedule == "linear":
+        return torch.cumprod(1 - torch.linspace(args.beta_start, args.beta_end, T), 0)
+    # cosine: ᾱ(t) ∝ cos²((t + s)/(1 + s) · π/2), s = 0.008, with each β clipped to [1e-4, 0.9999]
+    f = torch.cos((torch.arange(T + 1, dtype=torch.float64) / T + 0.008) / 1.008 * np.pi / 2) ** 2
+    betas = (1 - f[1:] / f[:-1]).clamp(1e-4, 0.9999)
+    return torch.cumprod(1 - betas, 0).float()
 
 
 def denoising_losses(model, x, num_samples):
@@ -420,6 +441,8 @@ def discriminator_loss(model, x_expert, x_agent):
 def check_args(args):
     if args.diffusion_steps < 1 or args.num_samples < 1:
         sys.exit("error: --diffusion-steps and --num-samples must be >= 1")
+    if args.beta_schedule not in ("cosine", "linear"):
+        sys.exit(f"error: --beta-schedule {args.beta_schedule!r} is not one of cosine, linear")
 
 
 if __name__ == "__main__":
@@ -478,7 +501,8 @@ if __name__ == "__main__":
 
     def evaluate_and_log(act, global_step):
         """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
-        returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
+        with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+            returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
         writer.add_scalar("eval/return", returns.mean(), global_step)
         writer.add_scalar("eval/success_rate", successes.mean(), global_step)
         with open(eval_csv, "a") as f:
