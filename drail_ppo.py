@@ -144,8 +144,9 @@ class Args:
     """passes over min(expert, agent) pairs per discriminator update"""
     reward_update_freq: int = 1
     """update the discriminator every this many PPO iterations"""
-    num_samples: int = 1
-    """(k, ε) draws per pair for the reward's denoising losses (DRAIL: 1, a single-step estimate)"""
+    num_samples: int = 4
+    """(k, ε) draws per pair averaged in the reward's denoising losses (DRAIL: 1; with 1, two independent
+    estimates of a pair's reward correlate only ≈ 0.33, with 4 ≈ 0.64: README); training uses one draw"""
     norm_init_from_demos: bool = True
     """start the running observation statistics from the expert states (as faopd_ppo.py)"""
     logit_clip: float = 5.0

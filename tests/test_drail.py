@@ -49,3 +49,24 @@ def test_end_to_end(tmp_path, hopper_demo):
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
     assert json.load(open(os.path.join(run_dir, "final.json")))["exp_name"] == "drail_ppo"
+
+
+def test_noise_schedules():
+    """Both schedules fall from ≈ 1 (clean) to ≈ 0 (pure noise); the cosine one keeps more signal mid-way,
+    which is why DRAIL uses it: under the linear one most steps k carry almost nothing of x."""
+    cosine = dr.ddpm_alpha_bars(dr.Args(beta_schedule="cosine"))
+    linear = dr.ddpm_alpha_bars(dr.Args(beta_schedule="linear"))
+    for ab in (cosine, linear):
+        assert ab.shape == (1000,) and (ab[1:] < ab[:-1]).all()
+        assert ab[0] > 0.999 and ab[-1] < 1e-3
+    assert (cosine > 0.1).float().mean() > 0.75 and (linear > 0.1).float().mean() < 0.5
+
+
+def test_conditioning_reaches_every_layer_only_when_asked():
+    x, k, c = torch.randn(8, 4), torch.randint(100, (8,)), torch.ones(8)
+    for every in (True, False):
+        model = dr.DiffusionDiscriminator(4, dr.Args(disc_hidden_size=16, disc_depth=3, diffusion_steps=100,
+                                                     cond_every_layer=every))
+        assert model(x, k, c).shape == (8, 4)
+        extra = [layer.in_features - 16 for layer in model.hidden[1:]]
+        assert extra == ([2 * (16 // 2) + 2] * 2 if every else [0, 0])
