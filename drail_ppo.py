@@ -149,9 +149,10 @@ class Args:
     estimates of a pair's reward correlate only ≈ 0.33, with 4 ≈ 0.64: README); training uses one draw"""
     norm_init_from_demos: bool = True
     """start the running observation statistics from the expert states (as faopd_ppo.py)"""
-    logit_clip: float = 5.0
-    """clip the reward logit L⁻ − L⁺ to ±logit_clip before the offset (0: none)"""
-    reward_offset: float = 5.0
+    logit_clip: float = 2.0
+    """clip the reward logit L⁻ − L⁺ to ±logit_clip before the offset (0: none); 2, not the GAIL family's 5,
+    because DRAIL's logits are a difference of mean denoising errors and rarely leave ±3 (README)"""
+    reward_offset: float = 2.0
     """constant added to every reward; with --logit-clip equal to it a clearly non-expert pair earns 0, what
     dying earns (README 'survival bias'); 0 with --logit-clip 0 is DRAIL's signed logit reward"""
     reward_norm: bool = False
