@@ -151,7 +151,7 @@ class Args:
     """start the running observation statistics from the expert states (as faopd_ppo.py)"""
     logit_clip: float = 2.0
     """clip the reward logit L⁻ − L⁺ to ±logit_clip before the offset (0: none); 2, not the GAIL family's 5,
-    because DRAIL's logits are a difference of mean denoising errors and rarely leave ±3 (README)"""
+    because DRAIL's logits, a difference of mean denoising errors, are mostly within ±2 (README)"""
     reward_offset: float = 2.0
     """constant added to every reward; with --logit-clip equal to it a clearly non-expert pair earns 0, what
     dying earns (README 'survival bias'); 0 with --logit-clip 0 is DRAIL's signed logit reward"""

@@ -50,8 +50,10 @@ with torch.no_grad():
             obs, _ = env.reset()
     pairs = torch.as_tensor(np.array(pairs), dtype=torch.float32)
     print(f"{matches[0]} at step {state['global_step']}: {len(pairs)} agent pairs")
-    print("| S | reward logit mean | std over pairs | corr. of two independent estimates |")
-    print("|---|---|---|---|")
+    print("| S | reward logit mean | std over pairs | corr. of two independent estimates | share beyond ±2 | beyond ±5 |")
+    print("|---|---|---|---|---|---|")
     for s in cli.num_samples:
         first, second = dr.drail_logit(disc, pairs, s), dr.drail_logit(disc, pairs, s)
-        print(f"| {s} | {first.mean():.3f} | {first.std():.3f} | {np.corrcoef(first, second)[0, 1]:.3f} |")
+        beyond = [(first.abs() > c).float().mean().item() for c in (2, 5)]
+        print(f"| {s} | {first.mean():.3f} | {first.std():.3f} | {np.corrcoef(first, second)[0, 1]:.3f} | "
+              f"{beyond[0]:.2f} | {beyond[1]:.2f} |")
