@@ -3,7 +3,8 @@
 Paper: DRAIL, "Diffusion-Reward Adversarial Imitation Learning" (Lai et al. 2024); FA-OPD's strongest
 baseline (../shared/paper/fa-opd.tex). A class-conditional DDPM ε-network over the joint x = (s_norm, a),
 c ∈ {1 expert, 0 agent}; its single-step denoising losses L⁺ = L(x | 1), L⁻ = L(x | 0) give
-D = sigmoid(L⁻ − L⁺), trained with BCE; PPO maximises the logit reward L⁻ − L⁺. Everything else is
+D = sigmoid(L⁻ − L⁺), trained with BCE; PPO maximises the logit reward L⁻ − L⁺ (here averaged over 4 (k, ε)
+draws, clipped to ±2 and offset by 2 so that dying is never paid: README). Everything else is
 faopd_ppo.py's code word for word, so that `diff faopd_ppo.py drail_ppo.py` shows only the discriminator.
 
     python drail_ppo.py --env-id Hopper-v5
