@@ -381,20 +381,19 @@ class DiffusionDiscriminator(nn.Module):
         super().__init__()
         self.T, self.time_dim = args.diffusion_steps, args.time_embed_dim
         self.register_buffer("alpha_bars", ddpm_alpha_bars(args))
-        self.cond_every_layer = args.cond_every_layer
+        self.conditioned = [i == 0 or args.cond_every_layer for i in range(args.disc_depth)]  # per hidden layer
         cond_dim, d = 2 * (args.time_embed_dim // 2) + 2, x_dim
         self.hidden = nn.ModuleList()
-        for i in range(args.disc_depth):
-            self.hidden.append(nn.Linear(d + (cond_dim if i == 0 or self.cond_every_layer else 0),
-                                         args.disc_hidden_size))
+        for conditioned in self.conditioned:
+            self.hidden.append(nn.Linear(d + (cond_dim if conditioned else 0), args.disc_hidden_size))
             d = args.disc_hidden_size
         self.out = nn.Linear(d, x_dim)
 
     def forward(self, x_k, k, c):
         cond = torch.cat([time_embedding(k.float() / self.T, self.time_dim), F.one_hot(c.long(), 2).float()], 1)
         h = x_k
-        for i, layer in enumerate(self.hidden):
-            h = F.silu(layer(torch.cat([h, cond], 1) if i == 0 or self.cond_every_layer else h))
+        for layer, conditioned in zip(self.hidden, self.conditioned):
+            h = F.silu(layer(torch.cat([h, cond], 1) if conditioned else h))
         return self.out(h)
 
 

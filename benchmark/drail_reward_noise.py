@@ -8,6 +8,7 @@ the reward's variance that is signal (1 = noiseless); README "Adversarial baseli
 
 import argparse
 import glob
+import json
 import os
 import sys
 
@@ -30,7 +31,7 @@ if not matches:
     sys.exit(f"error: no checkpoint matches {cli.checkpoint!r}")
 state = torch.load(matches[0], weights_only=False)
 args = dr.Args(**{k: v for k, v in state["args"].items() if k in dr.Args.__dataclass_fields__})
-env = gym.make(args.env_id, **__import__("json").loads(args.env_kwargs))
+env = gym.make(args.env_id, **json.loads(args.env_kwargs))
 obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
 agent = dr.Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
 agent.load_state_dict(state["agent"])
