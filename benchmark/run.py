@@ -20,6 +20,9 @@ torch thread). `ray` submits one Ray task per run (resources: `cpus` per run, fr
 `--ray-address` (`auto`, or host:port; start one with `ray start --head`). Each task runs the command on its
 node from the same repository path (`--ray-repo`, default this checkout) and sends back the run's compact
 outputs (final.json, eval.csv, the log), so the report works without a shared filesystem.
+Ray ≥ 2.61 turns token authentication on for every cluster: this script connects with whatever token Ray
+itself finds (RAY_AUTH_TOKEN, the file RAY_AUTH_TOKEN_PATH names, or ~/.ray/auth_token), so copy the
+cluster's token there first (README "Benchmark runner").
 
 When the grid is done, the report (benchmark/report.py) is written unless `--no-report`.
 """
@@ -190,7 +193,16 @@ def run_ray(runs, address, repo, workdir):
     compact outputs, written here under workdir/runs/ (a no-op on a shared filesystem)."""
     import ray
 
-    ray.init(address=address, log_to_driver=False)
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except ray.exceptions.AuthenticationError:
+        raise SystemExit(f"error: connecting to the Ray cluster at --ray-address {address} needs its authentication "
+                         "token (Ray >= 2.61 asks for one by default) and this machine has none: run `ray get-auth-token` on its head node and save the token "
+                         "to ~/.ray/auth_token here (or point RAY_AUTH_TOKEN_PATH at a file holding it)")
+    except Exception as e:  # ConnectionError, or a RuntimeError after GCS time-outs: all mean "no cluster there"
+        reason = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise SystemExit(f"error: cannot connect to a Ray cluster at --ray-address {address} ({reason}); start one "
+                         "with `ray start --head` or pass its host:port")
 
     if __name__ != "__main__":  # imported (tests): ship this module's functions by value to the workers
         ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])

@@ -114,30 +114,72 @@ def free_port():
         return s.getsockname()[1]
 
 
-def test_ray_backend_on_a_local_cluster(tmp_path, hopper_demo):
-    """Start a real Ray head node, submit a two-run grid to it with --backend ray, and read the report."""
-    pytest.importorskip("ray")
-    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
-    port = free_port()
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+def start_ray_head(tmp_path, port):
+    """A throw-away head node with token authentication on (Ray's default since 2.61), its token generated
+    into a file of this test's own; `ray start --block` in a new session, so that stopping it signals this
+    cluster's processes alone (`ray stop` would stop every Ray cluster on the machine)."""
+    import secrets
+
+    token_path = tmp_path / "ray_auth_token"
+    token_path.write_text(secrets.token_hex(32))
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="token", RAY_AUTH_TOKEN_PATH=str(token_path))
+    env.pop("RAY_AUTH_TOKEN", None)  # it would take precedence over the file
     temp_dir = f"/tmp/ray_test_{port}"  # Ray's socket paths must stay short
-    start = subprocess.run([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "2",
-                            "--include-dashboard", "false", "--temp-dir", temp_dir, "--disable-usage-stats"],
-                           capture_output=True, text=True, env=env, timeout=180)
-    assert start.returncode == 0, start.stdout + start.stderr
+    log_path = tmp_path / "ray_head.log"
+    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
+    head = subprocess.Popen([ray_bin, "start", "--head", "--block", "--port", str(port), "--num-cpus", "2",
+                             "--include-dashboard", "false", "--dashboard-port", str(free_port()),
+                             "--ray-client-server-port", str(free_port()), "--temp-dir", temp_dir,
+                             "--disable-usage-stats"],
+                            stdout=open(log_path, "w"), stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    deadline = time.time() + 180
+    while "Ray runtime started" not in log_path.read_text():
+        assert head.poll() is None and time.time() < deadline, "ray start failed:\n" + log_path.read_text()
+        time.sleep(0.5)
+    return head, env, temp_dir
+
+
+def stop_ray_head(head, temp_dir):
+    """SIGTERM to the head's process group (its GCS, raylet, agents), SIGKILL after a grace period; the
+    workers, started in sessions of their own, leave when their raylet is gone."""
+    for sig, grace in ((signal.SIGTERM, 60), (signal.SIGKILL, 30)):
+        try:
+            os.killpg(head.pid, sig)
+            head.wait(timeout=grace)
+            break
+        except ProcessLookupError:
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def test_ray_backend_on_a_local_cluster(tmp_path, hopper_demo):
+    """Start a real Ray head node with token authentication, submit a two-run grid to it with --backend ray,
+    and read the report; without the token the runner stops with a one-line error."""
+    pytest.importorskip("ray")
+    port = free_port()
+    head, env, temp_dir = start_ray_head(tmp_path, port)
     try:
         flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --eval-every 0"
         grid = write_grid(tmp_path / "g.py", "raytest", {"gail": f"gail_ppo.py --variant gail {flags}"},
                           {"Hopper-v5": {"steps": 256}}, [1, 2])
-        done = run_runner(grid, tmp_path, "--backend", "ray", "--ray-address", f"127.0.0.1:{port}",
-                          timeout=300)
+        runner_cmd = [sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir", str(tmp_path),
+                      "--backend", "ray", "--ray-address", f"127.0.0.1:{port}"]
+        no_token = {k: v for k, v in env.items() if k != "RAY_AUTH_TOKEN_PATH"}
+        no_token["HOME"] = str(tmp_path)  # nor a ~/.ray/auth_token
+        refused = subprocess.run(runner_cmd, capture_output=True, text=True, env=no_token, timeout=120)
+        assert refused.returncode != 0 and "Traceback" not in refused.stderr
+        assert "needs its authentication token" in refused.stderr.strip().splitlines()[-1]
+
+        done = subprocess.run(runner_cmd, capture_output=True, text=True, env=env, timeout=300)
         assert done.returncode == 0, done.stdout + done.stderr
         assert done.stdout.count(": ok") == 2 and " on " in done.stdout  # each run reports the node it ran on
         table = open(tmp_path / "benchmark" / "results" / "raytest" / "table.md").read()
         assert "| gail | " in table and "(2 seeds, 256 env steps)" in table
     finally:
-        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, env=env, timeout=120)
-        shutil.rmtree(temp_dir, ignore_errors=True)
+        stop_ray_head(head, temp_dir)
+    assert head.poll() is not None  # the head we started is gone; no other Ray process was signalled
 
 
 def fake_run(workdir, run, final_score, curve, metric="return_mean", extra=None):
