@@ -164,15 +164,16 @@ def load_demonstrations(path, obs_dim, act_dim):
 # >>> shared: evaluation
 def evaluate(act, args, num_episodes, seed):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
-    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths."""
     envs = make_vector_env(args, num_episodes, "eval")
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
-    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    returns, successes, lengths = np.zeros(num_episodes), np.zeros(num_episodes), np.zeros(num_episodes)
     running = np.ones(num_episodes, dtype=bool)
     while running.any():
         obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
         returns += reward * running
+        lengths += running
         for key in ("success", "is_success"):
             if key in infos:
                 successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
@@ -180,7 +181,7 @@ def evaluate(act, args, num_episodes, seed):
                 successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
         running &= ~(term | trunc)
     envs.close()
-    return returns, successes
+    return returns, successes, lengths
 # <<< shared: evaluation
 
 # >>> shared: latency
@@ -307,7 +308,7 @@ if __name__ == "__main__":
 
     if args.eval_checkpoint:
         agent = load_model(args.eval_checkpoint, args)
-        returns, successes = evaluate(agent.act, args, args.eval_episodes, seed=args.seed + 10_000)
+        returns, successes, _ = evaluate(agent.act, args, args.eval_episodes, seed=args.seed + 10_000)
         print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
               f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
         sys.exit(0)
@@ -337,20 +338,34 @@ if __name__ == "__main__":
     writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
         f"|{key}|{value}|" for key, value in vars(args).items()))
     eval_csv = os.path.join(run_dir, "eval.csv")
+    eval_columns = {"return_mean": "eval/return", "return_std": None, "success_rate": "eval/success_rate",
+                    "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
+                    "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
+                    "sampled_length_mean": None, "episodes": None}
     if not os.path.exists(eval_csv):
         with open(eval_csv, "w") as f:
-            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+            f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
-    def evaluate_and_log(act, global_step):
-        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
-        with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
-            returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
-        writer.add_scalar("eval/return", returns.mean(), global_step)
-        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+    def evaluate_and_log(act, global_step, act_sampled=None):
+        """Evaluation episodes of the deployed policy `act` and, if given, of the sampling policy `act_sampled`
+        (the same episodes' seeds) → eval/*, a row of eval.csv; returns the row as a dict."""
+        summary = {}
+        for prefix, policy in (("", act), ("sampled_", act_sampled)):
+            if policy is None:
+                continue
+            with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
+            summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
+                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+        summary["episodes"] = len(returns)
+        for key, tag in eval_columns.items():
+            if tag and key in summary:
+                writer.add_scalar(tag, summary[key], global_step)
         with open(eval_csv, "a") as f:
-            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
-                    f"{len(returns)},{time.time() - start_time:.1f}\n")
-        return returns, successes
+            f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
+                                                  else str(summary.get(k, "")) for k in eval_columns),
+                              f"{time.time() - start_time:.1f}"]) + "\n")
+        return summary
     # <<< shared: logging
 
     # >>> shared: bc-init
@@ -412,24 +427,22 @@ if __name__ == "__main__":
                                   global_step)
                 save_checkpoint(global_step)
             if args.eval_every and global_step % args.eval_every == 0 and global_step < args.num_gradient_steps:
-                returns_eval, successes_eval = evaluate_and_log(agent.act, global_step)
-                print(f"gradient step {global_step}: eval return {returns_eval.mean():.1f} ± "
-                      f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}", flush=True)
+                ev = evaluate_and_log(agent.act, global_step)
+                print(f"gradient step {global_step}: eval return {ev['return_mean']:.1f} ± "
+                      f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}", flush=True)
     except KeyboardInterrupt:
         stop("interrupted")
 
-    returns_eval, successes_eval = evaluate_and_log(agent.act, global_step)
+    ev = evaluate_and_log(agent.act, global_step)
     latencies = action_latencies(agent.act, expert_obs[:1].numpy(), args.latency_batch)
     for key, value in latencies.items():
         writer.add_scalar(f"charts/{key}", value, global_step)
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": 0,
-             "gradient_steps": global_step, "return_mean": float(returns_eval.mean()),
-             "return_std": float(returns_eval.std()), "success_rate": float(successes_eval.mean()),
-             "episodes": len(returns_eval), "wall_s": time.time() - start_time, **latencies}
+             "gradient_steps": global_step, **ev, "wall_s": time.time() - start_time, **latencies}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
-    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
-          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}; action latency "
+    print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± "
+          f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}; action latency "
           + ", ".join(f"{k[len('latency_ms_'):]} {v:.2f} ms" for k, v in latencies.items()))
     save_checkpoint(global_step)
     if args.save_model:

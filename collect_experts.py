@@ -152,8 +152,9 @@ class Args:
     """Toggles advantages normalization"""
     clip_coef: float = 0.2
     """the surrogate clipping coefficient"""
-    clip_vloss: bool = True
-    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    clip_vloss: bool = False
+    """clip the value loss at ±clip_coef around the old value (reference, on normalised rewards; our returns are
+    in the hundreds, where a ±0.2 clip stalls the critic: README "Deviations")"""
     ent_coef: float = 0.001
     """coefficient of the entropy (reference: 0.001)"""
     vf_coef: float = 0.5
@@ -272,15 +273,16 @@ def load_demonstrations(path, obs_dim, act_dim):
 # >>> shared: evaluation
 def evaluate(act, args, num_episodes, seed):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
-    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths."""
     envs = make_vector_env(args, num_episodes, "eval")
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
-    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    returns, successes, lengths = np.zeros(num_episodes), np.zeros(num_episodes), np.zeros(num_episodes)
     running = np.ones(num_episodes, dtype=bool)
     while running.any():
         obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
         returns += reward * running
+        lengths += running
         for key in ("success", "is_success"):
             if key in infos:
                 successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
@@ -288,7 +290,7 @@ def evaluate(act, args, num_episodes, seed):
                 successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
         running &= ~(term | trunc)
     envs.close()
-    return returns, successes
+    return returns, successes, lengths
 # <<< shared: evaluation
 
 
@@ -638,7 +640,8 @@ PLANNERS = {"maze-planner": lambda args: maze_planner, "fetch-script": lambda ar
 
 # Each task's recipe: the defaults `python collect_experts.py --env-id <id>` starts from (any flag overrides
 # them). They make the shipped experts and datasets; times measured on this 2-core machine (README "Tasks").
-LOCOMOTION = dict(algo="ppo", eval_every=100_000, num_demo_episodes=30, demo_min_length=1000)
+LOCOMOTION = dict(algo="ppo", eval_every=100_000, num_demo_episodes=30, demo_min_length=1000,
+                  clip_vloss=True)  # the shipped experts were trained with value clipping, the old default
 RECIPES = {
     "Hopper-v5": dict(LOCOMOTION, total_timesteps=3_000_000, demo_sizes="1"),
     "Walker2d-v5": dict(LOCOMOTION, total_timesteps=2_000_000,
@@ -848,20 +851,34 @@ def train_ppo(args, envs, run_name, expert_path):
     writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
         f"|{key}|{value}|" for key, value in vars(args).items()))
     eval_csv = os.path.join(run_dir, "eval.csv")
+    eval_columns = {"return_mean": "eval/return", "return_std": None, "success_rate": "eval/success_rate",
+                    "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
+                    "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
+                    "sampled_length_mean": None, "episodes": None}
     if not os.path.exists(eval_csv):
         with open(eval_csv, "w") as f:
-            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+            f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
-    def evaluate_and_log(act, global_step):
-        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
-        with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
-            returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
-        writer.add_scalar("eval/return", returns.mean(), global_step)
-        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+    def evaluate_and_log(act, global_step, act_sampled=None):
+        """Evaluation episodes of the deployed policy `act` and, if given, of the sampling policy `act_sampled`
+        (the same episodes' seeds) → eval/*, a row of eval.csv; returns the row as a dict."""
+        summary = {}
+        for prefix, policy in (("", act), ("sampled_", act_sampled)):
+            if policy is None:
+                continue
+            with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
+            summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
+                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+        summary["episodes"] = len(returns)
+        for key, tag in eval_columns.items():
+            if tag and key in summary:
+                writer.add_scalar(tag, summary[key], global_step)
         with open(eval_csv, "a") as f:
-            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
-                    f"{len(returns)},{time.time() - start_time:.1f}\n")
-        return returns, successes
+            f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
+                                                  else str(summary.get(k, "")) for k in eval_columns),
+                              f"{time.time() - start_time:.1f}"]) + "\n")
+        return summary
     # <<< shared: logging
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
@@ -1064,28 +1081,29 @@ def train_ppo(args, envs, run_name, expert_path):
             if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
                     and not last_iteration):
                 eval_start = time.time()
-                returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic),
-                                                                global_step)
-                print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
-                      f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
-                if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
-                    best_eval_score = returns_eval.mean() + successes_eval.mean() * 1e6  # success first
+                ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                                      act_sampled=lambda o: agent.act(o, True))
+                print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
+                      f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+                      f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
+                if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
+                    best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
                     save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
                 time_outside_training += time.time() - eval_start
             save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
     except KeyboardInterrupt:
         stop("interrupted")
 
-    returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
+    ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                          act_sampled=lambda o: agent.act(o, True))
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
-             "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
-             "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
-             "wall_s": time.time() - start_time,
+             **ev, "sps": sps, "wall_s": time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
-    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
-          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}, SPS {sps}")
+    print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
+          f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+          f"{ev['sampled_success_rate']:.2f}), SPS {sps}")
     if args.save_model:
         model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
         save_model(model_path, agent, args)

@@ -101,8 +101,9 @@ class Args:
     """Toggles advantages normalization"""
     clip_coef: float = 0.2
     """the surrogate clipping coefficient"""
-    clip_vloss: bool = True
-    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    clip_vloss: bool = False
+    """clip the value loss at ±clip_coef around the old value (reference, on normalised rewards; our returns are
+    in the hundreds, where a ±0.2 clip stalls the critic: README "Deviations")"""
     ent_coef: float = 0.001
     """coefficient of the entropy (reference: 0.001)"""
     vf_coef: float = 0.5
@@ -153,9 +154,12 @@ class Args:
     logit_clip: float = 2.0
     """clip the reward logit L⁻ − L⁺ to ±logit_clip before the offset (0: none); 2, not the GAIL family's 5,
     because DRAIL's logits, a difference of mean denoising errors, are mostly within ±2 (README)"""
-    reward_offset: float = 2.0
-    """constant added to every reward; with --logit-clip equal to it a clearly non-expert pair earns 0, what
-    dying earns (README 'survival bias'); 0 with --logit-clip 0 is DRAIL's signed logit reward"""
+    reward_offset: float = 0.0
+    """constant added to every reward. With --absorbing it changes no policy's ranking; without, `--reward-offset
+    2` pays what dying pays to a clearly non-expert pair (README 'Terminations')"""
+    absorbing: bool = True
+    """absorbing states (DAC, Kostrikov et al. 2019): a termination leads to an absorbing state that the
+    discriminator scores like any pair, and the return collects its reward r_abs/(1 − γ) (README 'Terminations')"""
     reward_norm: bool = False
     """divide rewards by the running std of the discounted return"""
     reward_clip: float = 0.0
@@ -242,15 +246,16 @@ def load_demonstrations(path, obs_dim, act_dim):
 # >>> shared: evaluation
 def evaluate(act, args, num_episodes, seed):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
-    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths."""
     envs = make_vector_env(args, num_episodes, "eval")
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
-    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    returns, successes, lengths = np.zeros(num_episodes), np.zeros(num_episodes), np.zeros(num_episodes)
     running = np.ones(num_episodes, dtype=bool)
     while running.any():
         obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
         returns += reward * running
+        lengths += running
         for key in ("success", "is_success"):
             if key in infos:
                 successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
@@ -258,7 +263,7 @@ def evaluate(act, args, num_episodes, seed):
                 successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
         running &= ~(term | trunc)
     envs.close()
-    return returns, successes
+    return returns, successes, lengths
 # <<< shared: evaluation
 
 
@@ -464,7 +469,7 @@ if __name__ == "__main__":
 
     if args.eval_checkpoint:
         agent = load_model(args.eval_checkpoint, args)
-        returns, successes = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
+        returns, successes, _ = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
                                       seed=args.seed + 10_000)
         print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
               f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
@@ -481,7 +486,19 @@ if __name__ == "__main__":
     demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
-    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
+    # Absorbing states (DAC): the discriminator's state part gets a flag, 1 only in the absorbing pair (state 0,
+    # flag 1, action 0); each expert trajectory that ends by termination adds one expert absorbing pair.
+    flag_dim = int(args.absorbing)
+    x_dim = obs_dim + flag_dim + act_dim
+    absorbing_pair = torch.zeros(1, x_dim)
+    absorbing_pair[0, obs_dim:obs_dim + flag_dim] = 1.0
+    num_expert_terminations = int(np.sum(demo.get("terminations", 0))) if args.absorbing else 0
+    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')}; "
+          f"{num_expert_terminations} end by termination)")
+
+    def discriminator_input(states_norm, acts):
+        """x = (s_norm, [absorbing flag 0], a), the discriminator's vector of ordinary pairs."""
+        return torch.cat([states_norm, torch.zeros(len(states_norm), flag_dim), acts], 1)
 
     # >>> shared: logging
     resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
@@ -497,25 +514,39 @@ if __name__ == "__main__":
     writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
         f"|{key}|{value}|" for key, value in vars(args).items()))
     eval_csv = os.path.join(run_dir, "eval.csv")
+    eval_columns = {"return_mean": "eval/return", "return_std": None, "success_rate": "eval/success_rate",
+                    "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
+                    "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
+                    "sampled_length_mean": None, "episodes": None}
     if not os.path.exists(eval_csv):
         with open(eval_csv, "w") as f:
-            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+            f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
-    def evaluate_and_log(act, global_step):
-        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
-        with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
-            returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
-        writer.add_scalar("eval/return", returns.mean(), global_step)
-        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+    def evaluate_and_log(act, global_step, act_sampled=None):
+        """Evaluation episodes of the deployed policy `act` and, if given, of the sampling policy `act_sampled`
+        (the same episodes' seeds) → eval/*, a row of eval.csv; returns the row as a dict."""
+        summary = {}
+        for prefix, policy in (("", act), ("sampled_", act_sampled)):
+            if policy is None:
+                continue
+            with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
+            summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
+                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+        summary["episodes"] = len(returns)
+        for key, tag in eval_columns.items():
+            if tag and key in summary:
+                writer.add_scalar(tag, summary[key], global_step)
         with open(eval_csv, "a") as f:
-            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
-                    f"{len(returns)},{time.time() - start_time:.1f}\n")
-        return returns, successes
+            f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
+                                                  else str(summary.get(k, "")) for k in eval_columns),
+                              f"{time.time() - start_time:.1f}"]) + "\n")
+        return summary
     # <<< shared: logging
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
-    disc = DiffusionDiscriminator(obs_dim + act_dim, args)
+    disc = DiffusionDiscriminator(x_dim, args)
     disc_optimizer = optim.Adam(disc.parameters(), lr=args.disc_lr)
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
     discounted_return = np.zeros(args.num_envs)
@@ -628,16 +659,20 @@ if __name__ == "__main__":
 
             # --- diffusion discriminator: update, then the rollout's reward ---------------------------
             disc_start = time.time()
-            x_agent = torch.cat([agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim)], 1)
+            x_agent = discriminator_input(agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim))
+            num_agent_terminations = int(terms.sum()) if args.absorbing else 0
             if (iteration - 1) % args.reward_update_freq == 0:
-                # Expert states go through the student's normaliser, without updating it (SPEC §6).
-                x_expert = torch.cat([agent.normalize(expert_obs), expert_actions], 1)
-                mb = min(args.disc_batch_size, len(x_expert), len(x_agent))
+                # Expert states go through the student's normaliser, without updating it; each termination,
+                # the expert's and this rollout's, adds one absorbing pair to its side.
+                x_expert = torch.cat([discriminator_input(agent.normalize(expert_obs), expert_actions),
+                                      absorbing_pair.expand(num_expert_terminations, -1)])
+                x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
+                mb = min(args.disc_batch_size, len(x_expert), len(x_agent_train))
                 for _ in range(args.disc_epochs):
-                    perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent))
-                    for j in range(min(len(x_expert), len(x_agent)) // mb):
+                    perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))
+                    for j in range(min(len(x_expert), len(x_agent_train)) // mb):
                         sl = slice(j * mb, (j + 1) * mb)
-                        d_loss, d_stats = discriminator_loss(disc, x_expert[perm_e[sl]], x_agent[perm_a[sl]])
+                        d_loss, d_stats = discriminator_loss(disc, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]])
                         if not torch.isfinite(d_loss):
                             stop(f"error: discriminator loss is {d_loss.item()} at step {global_step}")
                         disc_optimizer.zero_grad()
@@ -646,15 +681,23 @@ if __name__ == "__main__":
                 for key, value in d_stats.items():
                     writer.add_scalar(f"teacher/{key}", value, global_step)
                 writer.add_scalar("teacher/loss", d_loss.item(), global_step)
-            # Reward of the whole rollout with the discriminator as it is after its update (SPEC §6).
+            # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
+            # is after its update (SPEC §6).
             with torch.no_grad():
-                learned_reward = drail_logit(disc, x_agent, args.num_samples)
-            if args.logit_clip > 0:
-                learned_reward = learned_reward.clamp(-args.logit_clip, args.logit_clip)
+                logit = drail_logit(disc, torch.cat([x_agent, absorbing_pair]), args.num_samples)
+            learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
             learned_reward = learned_reward + args.reward_offset
+            learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
             writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
             writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
+            writer.add_scalar("teacher/logit_clip_fraction", (logit[:-1].abs() >= args.logit_clip).float().mean().item()
+                              if args.logit_clip > 0 else 0.0, global_step)
             rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
+            if args.absorbing:
+                # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
+                # beyond the terminal step's own reward (DAC).
+                writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
+                rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
             # >>> shared: reward-scaling
             if args.reward_norm:
                 for step in range(args.num_steps):
@@ -750,28 +793,29 @@ if __name__ == "__main__":
             if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
                     and not last_iteration):
                 eval_start = time.time()
-                returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic),
-                                                                global_step)
-                print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
-                      f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
-                if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
-                    best_eval_score = returns_eval.mean() + successes_eval.mean() * 1e6  # success first
+                ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                                      act_sampled=lambda o: agent.act(o, True))
+                print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
+                      f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+                      f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
+                if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
+                    best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
                     save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
                 time_outside_training += time.time() - eval_start
             save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
     except KeyboardInterrupt:
         stop("interrupted")
 
-    returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
+    ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                          act_sampled=lambda o: agent.act(o, True))
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
-             "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
-             "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
-             "wall_s": time.time() - start_time,
+             **ev, "sps": sps, "wall_s": time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
-    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
-          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}, SPS {sps}")
+    print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
+          f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+          f"{ev['sampled_success_rate']:.2f}), SPS {sps}")
     if args.save_model:
         model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
         save_model(model_path, agent, args)

@@ -6,9 +6,11 @@ One conditional flow-matching (FM) teacher v_θ(x_t, t | c) over the joint x = (
 0 agent}, is co-trained with an MLP student π_φ and distils into it through two channels:
   * reward distillation: D = sigmoid((Dist(x|0) − Dist(x|1)) / τ) is trained with BCE (Eq. disc, D) and PPO
     maximises r = log D − log(1 − D) = (Dist(x|0) − Dist(x|1)) / τ (Eq. reward_eq);
-  * action distillation: at every student-visited state the c=1 teacher generates a_G by state inpainting
-    and the student's PPO loss gets + β · ‖a_π − a_G‖² (Eq. policy_obj).
-Only the MLP student is deployed.
+  * action distillation: at every student-visited state the c=1 teacher generates a_G ~ G_θ(· | s, c=1) and
+    the student's PPO loss gets + β · ‖μ_φ(s) − a_G‖² (Eq. policy_obj, on the mean action: README "Deviations").
+Terminations are absorbing states (Kostrikov et al., 2019, "Discriminator-Actor-Critic"): the teacher scores an
+absorbing pair, whose reward the return collects forever after a termination, so neither a task that ends on
+failure nor one that ends on success needs a hand-set sign for its reward. Only the MLP student is deployed.
 
     python faopd_ppo.py --env-id Hopper-v5 --beta 2
     python faopd_ppo.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/faopd_ppo.cleanrl_model
@@ -105,8 +107,9 @@ class Args:
     """Toggles advantages normalization"""
     clip_coef: float = 0.2
     """the surrogate clipping coefficient"""
-    clip_vloss: bool = True
-    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    clip_vloss: bool = False
+    """clip the value loss at ±clip_coef around the old value (reference, on normalised rewards; our returns are
+    in the hundreds, where a ±0.2 clip stalls the critic: README "Deviations")"""
     ent_coef: float = 0.001
     """coefficient of the entropy (reference: 0.001)"""
     vf_coef: float = 0.5
@@ -125,7 +128,7 @@ class Args:
 
     # --- FA-OPD teacher (paper Table hyp) ---------------------------------------------------------------
     fm_num_steps: int = 100
-    """K: Euler steps of FM generation (state inpainting for action distillation)"""
+    """K: Euler steps of FM generation (the action targets of action distillation)"""
     discrim_depth: int = 4
     """hidden layers of the teacher's velocity network v_θ"""
     discrim_num_unit: int = 128
@@ -134,7 +137,8 @@ class Args:
     """`mlp` (paper: depth × width SiLU MLP) or `resnet` (reference: input layer + 3 residual LayerNorm/SiLU
     blocks; use with --discrim-num-unit 1024 --label-repeat 10 --time-embed-dim 2)"""
     time_embed_dim: int = 16
-    """size of the sinusoidal embedding of the flow time t (reference: 2)"""
+    """size of the sinusoidal embedding of each flow time, t_s of the state part and t of the action part
+    (reference: 2)"""
     label_repeat: int = 1
     """the one-hot label c is repeated this many times in the input (reference: 10 on locomotion)"""
     disc_lr: float = 1e-3
@@ -162,18 +166,28 @@ class Args:
     dist_reduction: str = "mean"
     """`mean` over the joint dimensions (reference; the paper's reported Dist ranges) or `sum` (paper's ‖·‖²)"""
     logit_clip: float = 5.0
-    """clip the reward logit to ±logit_clip before the offset (0: no clip); with --reward-offset equal to it
-    the reward lies in [0, 2·clip]: a clearly non-expert pair earns what dying earns (README 'survival bias')"""
-    reward_offset: float = 5.0
-    """constant added to every reward (paper: 0; reference: +20 on Hopper/Walker2d); README 'survival bias'"""
+    """clip the reward logit to ±logit_clip before the offset (0: no clip)"""
+    reward_offset: float = 0.0
+    """constant added to every reward (paper: 0; reference: +20 on Hopper/Walker2d). With --absorbing it changes
+    no policy's ranking; without, `--reward-offset 5` pays what dying pays to a clearly non-expert pair (README
+    'Terminations')"""
+    absorbing: bool = True
+    """absorbing states (DAC): a termination leads to an absorbing state that the teacher scores like any pair
+    (expert terminations are its expert absorbing pairs), and the return collects its reward r_abs/(1 − γ);
+    off: a termination ends the return at 0 (README 'Terminations')"""
     reward_norm: bool = False
     """divide rewards by the running std of the discounted return (paper: False; reference: True)"""
     reward_clip: float = 0.0
     """clip |reward| to this value after offset/normalisation (0: no clip)"""
     beta: float = 2.0
     """β: weight of the action-distillation MSE (paper: 2)"""
-    ad_action: str = "sample"
-    """student action in the AD loss: `sample` (paper: a_π ~ π, reparameterised) or `mean` (reference)"""
+    ad_action: str = "mean"
+    """student action in the AD loss: `mean` μ_φ(s) (reference; keeps PPO's trust region) or `sample`
+    (paper's a_π ~ π, reparameterised: its E‖a_π − a_G‖² = ‖μ − a_G‖² + Σσ² collapses σ; README 'Deviations')"""
+    ad_sampler: str = "conditional"
+    """how a_G ~ G_θ(· | s, c=1) is drawn: `conditional` (the teacher also learns a | s with the state part clean,
+    t_s = 1, and integrates the action part alone: exact for a perfect teacher) or `inpaint` (replacement
+    inpainting of the state part along the joint flow: biased, README 'Action targets')"""
     ad_reduction: str = "sum"
     """`sum` over action dims (paper ‖·‖²) or `mean` (reference 0.5 × MSE: use with --beta 0.5)"""
     ad_states: str = "student"
@@ -271,15 +285,16 @@ def load_demonstrations(path, obs_dim, act_dim):
 # >>> shared: evaluation
 def evaluate(act, args, num_episodes, seed):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
-    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths."""
     envs = make_vector_env(args, num_episodes, "eval")
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
-    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    returns, successes, lengths = np.zeros(num_episodes), np.zeros(num_episodes), np.zeros(num_episodes)
     running = np.ones(num_episodes, dtype=bool)
     while running.any():
         obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
         returns += reward * running
+        lengths += running
         for key in ("success", "is_success"):
             if key in infos:
                 successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
@@ -287,7 +302,7 @@ def evaluate(act, args, num_episodes, seed):
                 successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
         running &= ~(term | trunc)
     envs.close()
-    return returns, successes
+    return returns, successes, lengths
 # <<< shared: evaluation
 
 
@@ -405,12 +420,14 @@ def time_embedding(t, dim):
 
 
 class Teacher(nn.Module):
-    """Label-conditioned velocity field v_θ(x_t, t | c) over the joint x = (s_norm, a) (paper Eq. dist)."""
+    """Label-conditioned velocity field v_θ(x_t, t | c) over the joint x = (s_norm, a) (paper Eq. dist). It is
+    given the flow time of the state part, t_s, and of the action part, t, apart (UniDiffuser-style): t_s = t is
+    the paper's joint flow (Dist, the reward), t_s = 1 the flow of a | s with the state clean (action targets)."""
 
     def __init__(self, x_dim, args):
         super().__init__()
         self.time_dim, self.label_repeat = args.time_embed_dim, args.label_repeat
-        in_dim = x_dim + 2 * (args.time_embed_dim // 2 if args.time_embed_dim > 1 else 1) + 2 * args.label_repeat
+        in_dim = x_dim + 4 * (args.time_embed_dim // 2 if args.time_embed_dim > 1 else 1) + 2 * args.label_repeat
         width, self.arch = args.discrim_num_unit, args.teacher_arch
         if self.arch == "mlp":
             layers, d = [], in_dim
@@ -426,10 +443,11 @@ class Teacher(nn.Module):
         else:
             raise ValueError(f"unknown --teacher-arch {self.arch!r}; use mlp or resnet")
 
-    def forward(self, x_t, t, c):
-        """x_t: (B, x_dim); t: (B,); c: (B,) in {0, 1}."""
+    def forward(self, x_t, t, c, t_state=None):
+        """x_t: (B, x_dim); t: (B,) the action part's time; c: (B,) in {0, 1}; t_state: (B,), default t."""
         label = F.one_hot(c.long(), 2).float().repeat(1, self.label_repeat)
-        h = torch.cat([x_t, time_embedding(t, self.time_dim), label], dim=1)
+        t_state = t if t_state is None else t_state
+        h = torch.cat([x_t, time_embedding(t_state, self.time_dim), time_embedding(t, self.time_dim), label], dim=1)
         if self.arch == "mlp":
             return self.net(h)
         h = self.inp(h)
@@ -462,6 +480,18 @@ def estimate_dist(teacher, x1, num_samples, noise_scale, reduction, common_rando
     return dist[0], dist[1]
 
 
+def conditional_flow_matching_error(teacher, x1, state_dim, noise_scale, reduction):
+    """Per-row flow-matching error of the c=1 flow of a | s: the state part stays clean (t_s = 1), the action
+    part is on the straight path a_t = (1 − t)·a0 + t·a, and only the action velocity is scored."""
+    n = len(x1)
+    t, a = torch.rand(n, device=x1.device), x1[:, state_dim:]
+    a0 = noise_scale * torch.randn_like(a)
+    x_t = torch.cat([x1[:, :state_dim], (1 - t[:, None]) * a0 + t[:, None] * a], 1)
+    ones = torch.ones(n, device=x1.device)
+    err = (teacher(x_t, t, ones, t_state=ones)[:, state_dim:] - (a - a0)).pow(2)
+    return err.sum(1) if reduction == "sum" else err.mean(1)
+
+
 def teacher_autocast(args):
     """Autocast context for the teacher's passes (see --teacher-dtype)."""
     use_bf16 = args.teacher_dtype == "bfloat16" or (
@@ -487,21 +517,30 @@ def discriminator_logit(dist0, dist1, temperature):
 
 
 @torch.no_grad()
-def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_dim=None, chunk_size=8192):
-    """Sample the c=1 teacher with K Euler steps. With `states` (B, s_dim): conditional sampling by state
-    inpainting — after each step the state coordinates are overwritten by the path value (1 − t)·x0_s + t·s,
-    so the result's state part equals `states` exactly; returns the (B, x_dim) joint samples."""
+def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_dim=None, chunk_size=8192,
+             sampler="conditional"):
+    """Sample the c=1 teacher with K Euler steps; returns (B, x_dim) joint samples. Without `states`: the joint
+    flow (t_s = t) from x0 ~ N(0, σ²I). With `states` (B, s_dim), a | s, the state part of the result = `states`:
+      * `conditional`: the state part held clean (t_s = 1) while the action part integrates from a0 ~ N(0, σ²I),
+        the flow that conditional_flow_matching_error trains: exact for a perfect teacher;
+      * `inpaint`: the joint flow, the state part overwritten after each step by its path value
+        (1 − t)·x0_s + t·s (replacement inpainting: its a | s is biased, README 'Action targets')."""
     if states is not None:
         num_samples = len(states)
     out = []
     for i in range(0, num_samples, chunk_size):
         n = min(chunk_size, num_samples - i)
         x0 = noise_scale * torch.randn(n, x_dim)
-        x, c = x0.clone(), torch.ones(n)
+        x, c, ones = x0.clone(), torch.ones(n), torch.ones(n)
         s = states[i:i + n] if states is not None else None
         k = s.shape[1] if s is not None else 0
+        if s is not None and sampler == "conditional":
+            x[:, :k] = s
         for step in range(num_steps):
             t = torch.full((n,), step / num_steps)
+            if s is not None and sampler == "conditional":
+                x[:, k:] = x[:, k:] + teacher(x, t, c, t_state=ones)[:, k:] / num_steps
+                continue
             x = x + teacher(x, t, c) / num_steps
             if s is not None:
                 t_next = (step + 1) / num_steps
@@ -510,10 +549,11 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
     return torch.cat(out)
 
 
-def teacher_loss(teacher, x_expert, x_agent, args):
+def teacher_loss(teacher, x_expert, x_agent, args, state_dim):
     """BCE of D (expert → 1, agent → 0, paper Eq. disc) plus the c=1 flow-matching loss on expert pairs
     (expert_loss_rate) and, if set, on agent pairs (agent_loss_rate). With S = 1 the c=1 error of a pair *is*
-    its flow-matching loss, so the BCE's forward pass supplies both."""
+    its flow-matching loss, so the BCE's forward pass supplies both. With `--ad-sampler conditional` the c=1
+    flow of a | s (state part clean) is fitted on the expert pairs too, at the same weight."""
     d0, d1 = estimate_dist(teacher, torch.cat([x_expert, x_agent]), args.train_num_samples, args.noise_scale,
                            args.dist_reduction, args.common_random_numbers)  # one pass for all four
     n = len(x_expert)
@@ -525,11 +565,17 @@ def teacher_loss(teacher, x_expert, x_agent, args):
     loss = bce + args.expert_loss_rate * d1_e.mean() + args.agent_loss_rate * d1_a.mean()
     stats = {"bce": bce.item(), "fm_expert": d1_e.mean().item(), "D_expert": torch.sigmoid(logit_e).mean().item(),
              "D_agent": torch.sigmoid(logit_a).mean().item()}
+    if args.ad_sampler == "conditional" and args.beta > 0 and args.ad_states == "student":
+        fm_conditional = conditional_flow_matching_error(teacher, x_expert, state_dim, args.noise_scale,
+                                                         args.dist_reduction).mean()
+        loss = loss + args.expert_loss_rate * fm_conditional
+        stats["fm_expert_conditional"] = fm_conditional.item()
     return loss, stats
 
 
 def check_args(args):
     choices = {"teacher_arch": ("mlp", "resnet"), "dist_reduction": ("mean", "sum"),
+               "ad_sampler": ("conditional", "inpaint"),
                "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"), "ad_states": ("student", "teacher"),
                "teacher_dtype": ("auto", "float32", "bfloat16")}
     for name, allowed in choices.items():
@@ -556,7 +602,7 @@ if __name__ == "__main__":
 
     if args.eval_checkpoint:
         agent = load_model(args.eval_checkpoint, args)
-        returns, successes = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
+        returns, successes, _ = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
                                       seed=args.seed + 10_000)
         print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
               f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
@@ -573,7 +619,19 @@ if __name__ == "__main__":
     demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
-    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
+    # Absorbing states (DAC): the teacher's state part gets a flag, 1 only in the absorbing pair (state 0,
+    # flag 1, action 0); each expert trajectory that ends by termination adds one expert absorbing pair.
+    flag_dim = int(args.absorbing)
+    state_dim, x_dim = obs_dim + flag_dim, obs_dim + flag_dim + act_dim
+    absorbing_pair = torch.zeros(1, x_dim)
+    absorbing_pair[0, obs_dim:state_dim] = 1.0
+    num_expert_terminations = int(np.sum(demo.get("terminations", 0))) if args.absorbing else 0
+    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')}; "
+          f"{num_expert_terminations} end by termination)")
+
+    def teacher_input(states_norm, acts):
+        """x = (s_norm, [absorbing flag 0], a), the teacher's joint vector of ordinary pairs."""
+        return torch.cat([states_norm, torch.zeros(len(states_norm), flag_dim), acts], 1)
 
     # >>> shared: logging
     resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
@@ -589,25 +647,39 @@ if __name__ == "__main__":
     writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
         f"|{key}|{value}|" for key, value in vars(args).items()))
     eval_csv = os.path.join(run_dir, "eval.csv")
+    eval_columns = {"return_mean": "eval/return", "return_std": None, "success_rate": "eval/success_rate",
+                    "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
+                    "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
+                    "sampled_length_mean": None, "episodes": None}
     if not os.path.exists(eval_csv):
         with open(eval_csv, "w") as f:
-            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+            f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
-    def evaluate_and_log(act, global_step):
-        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
-        with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
-            returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
-        writer.add_scalar("eval/return", returns.mean(), global_step)
-        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+    def evaluate_and_log(act, global_step, act_sampled=None):
+        """Evaluation episodes of the deployed policy `act` and, if given, of the sampling policy `act_sampled`
+        (the same episodes' seeds) → eval/*, a row of eval.csv; returns the row as a dict."""
+        summary = {}
+        for prefix, policy in (("", act), ("sampled_", act_sampled)):
+            if policy is None:
+                continue
+            with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
+            summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
+                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+        summary["episodes"] = len(returns)
+        for key, tag in eval_columns.items():
+            if tag and key in summary:
+                writer.add_scalar(tag, summary[key], global_step)
         with open(eval_csv, "a") as f:
-            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
-                    f"{len(returns)},{time.time() - start_time:.1f}\n")
-        return returns, successes
+            f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
+                                                  else str(summary.get(k, "")) for k in eval_columns),
+                              f"{time.time() - start_time:.1f}"]) + "\n")
+        return summary
     # <<< shared: logging
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
-    teacher = Teacher(obs_dim + act_dim, args)
+    teacher = Teacher(x_dim, args)
     teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
     discounted_return = np.zeros(args.num_envs)
@@ -668,7 +740,8 @@ if __name__ == "__main__":
     # <<< shared: checkpointing
 
     def extra_policy_loss(mb_inds):
-        """β · ‖a_π − a_G‖² (paper Eq. policy_obj), a_G detached; a_π reparameterised (∂ reaches mean and std)."""
+        """β · ‖a − a_G‖² (paper Eq. policy_obj), a_G detached; a = μ_φ(s) (`--ad-action mean`) or the
+        reparameterised sample a_π = μ + σ·ε (`sample`: ∂ reaches σ too)."""
         if args.beta == 0:
             return 0.0
         if args.ad_states == "student":
@@ -676,9 +749,8 @@ if __name__ == "__main__":
         else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
             with teacher_autocast(args):
                 joint = generate(teacher, args.ad_teacher_steps, args.noise_scale,
-                                 num_samples=args.ad_teacher_samples, x_dim=obs_dim + act_dim,
-                                 chunk_size=args.chunk_size).float()
-            states, targets = joint[:, :obs_dim].clamp(-agent.obs_rms.clip, agent.obs_rms.clip), joint[:, obs_dim:]
+                                 num_samples=args.ad_teacher_samples, x_dim=x_dim, chunk_size=args.chunk_size).float()
+            states, targets = joint[:, :obs_dim].clamp(-agent.obs_rms.clip, agent.obs_rms.clip), joint[:, state_dim:]
         mean = agent.actor_mean(states)
         student_action = mean if args.ad_action == "mean" else \
             mean + agent.actor_logstd.exp() * torch.randn_like(mean)
@@ -740,18 +812,23 @@ if __name__ == "__main__":
             teacher_start = time.time()
             b_raw_obs = raw_obs.reshape(-1, obs_dim)
             states_norm = agent.normalize(b_raw_obs)
-            x_agent = torch.cat([states_norm, env_actions.reshape(-1, act_dim)], 1)
+            x_agent = teacher_input(states_norm, env_actions.reshape(-1, act_dim))
+            num_agent_terminations = int(terms.sum()) if args.absorbing else 0
             if (iteration - 1) % args.reward_update_freq == 0:
-                # Expert states go through the student's normaliser, without updating it (SPEC §6).
-                x_expert = torch.cat([agent.normalize(expert_obs), expert_actions], 1)
-                n_pairs = min(len(x_expert), len(x_agent))
+                # Expert states go through the student's normaliser, without updating it; each termination,
+                # the expert's and this rollout's, adds one absorbing pair to its side.
+                x_expert = torch.cat([teacher_input(agent.normalize(expert_obs), expert_actions),
+                                      absorbing_pair.expand(num_expert_terminations, -1)])
+                x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
+                n_pairs = min(len(x_expert), len(x_agent_train))
                 n_batches = max(1, n_pairs // args.disc_batch_size)
                 for _ in range(args.disc_epochs):
-                    perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent))
+                    perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))
                     for j in range(n_batches):
                         sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
                         with teacher_autocast(args):
-                            t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent[perm_a[sl]], args)
+                            t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]],
+                                                           args, state_dim)
                         if not torch.isfinite(t_loss):
                             stop(f"error: teacher loss is {t_loss.item()} at step {global_step}")
                         teacher_optimizer.zero_grad()
@@ -760,17 +837,25 @@ if __name__ == "__main__":
                 for key, value in t_stats.items():
                     writer.add_scalar(f"teacher/{key}", value, global_step)
                 writer.add_scalar("teacher/loss", t_loss.item(), global_step)
-            # Reward of the whole rollout with the teacher as it is after its update (SPEC §6).
-            dist0, dist1 = estimate_dist_chunked(teacher, x_agent, args)
-            learned_reward = discriminator_logit(dist0, dist1, args.temperature)
-            if args.logit_clip > 0:
-                learned_reward = learned_reward.clamp(-args.logit_clip, args.logit_clip)
+            # Reward of the whole rollout (and of the absorbing pair, the last row) with the teacher as it is
+            # after its update (SPEC §6).
+            dist0, dist1 = estimate_dist_chunked(teacher, torch.cat([x_agent, absorbing_pair]), args)
+            logit = discriminator_logit(dist0, dist1, args.temperature)
+            learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
             learned_reward = learned_reward + args.reward_offset
-            writer.add_scalar("teacher/Dist0", dist0.mean().item(), global_step)
-            writer.add_scalar("teacher/Dist1", dist1.mean().item(), global_step)
+            learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
+            writer.add_scalar("teacher/Dist0", dist0[:-1].mean().item(), global_step)
+            writer.add_scalar("teacher/Dist1", dist1[:-1].mean().item(), global_step)
             writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
             writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
+            writer.add_scalar("teacher/logit_clip_fraction", (logit[:-1].abs() >= args.logit_clip).float().mean().item()
+                              if args.logit_clip > 0 else 0.0, global_step)
             rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
+            if args.absorbing:
+                # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
+                # beyond the terminal step's own reward (DAC).
+                writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
+                rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
             # >>> shared: reward-scaling
             if args.reward_norm:
                 for step in range(args.num_steps):
@@ -781,11 +866,12 @@ if __name__ == "__main__":
             if args.reward_clip > 0:
                 rewards.clamp_(-args.reward_clip, args.reward_clip)
             # <<< shared: reward-scaling
-            # Action-distillation targets a_G ~ G_θ(· | s, c=1), once per rollout, by state inpainting.
+            # Action-distillation targets a_G ~ G_θ(· | s, c=1) at the visited states, once per rollout.
             if args.beta > 0 and args.ad_states == "student":
                 with teacher_autocast(args):
-                    ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=states_norm,
-                                          x_dim=obs_dim + act_dim, chunk_size=args.chunk_size)[:, obs_dim:].float()
+                    ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=x_agent[:, :state_dim],
+                                          x_dim=x_dim, chunk_size=args.chunk_size, sampler=args.ad_sampler
+                                          )[:, state_dim:].float()
             writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
 
             # >>> shared: gae
@@ -875,28 +961,29 @@ if __name__ == "__main__":
             if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
                     and not last_iteration):
                 eval_start = time.time()
-                returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic),
-                                                                global_step)
-                print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
-                      f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
-                if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
-                    best_eval_score = returns_eval.mean() + successes_eval.mean() * 1e6  # success first
+                ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                                      act_sampled=lambda o: agent.act(o, True))
+                print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
+                      f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+                      f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
+                if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
+                    best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
                     save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
                 time_outside_training += time.time() - eval_start
             save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
     except KeyboardInterrupt:
         stop("interrupted")
 
-    returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
+    ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                          act_sampled=lambda o: agent.act(o, True))
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
-             "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
-             "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
-             "wall_s": time.time() - start_time,
+             **ev, "sps": sps, "wall_s": time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
-    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
-          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}, SPS {sps}")
+    print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
+          f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+          f"{ev['sampled_success_rate']:.2f}), SPS {sps}")
     if args.save_model:
         model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
         save_model(model_path, agent, args)

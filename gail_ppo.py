@@ -101,8 +101,9 @@ class Args:
     """Toggles advantages normalization"""
     clip_coef: float = 0.2
     """the surrogate clipping coefficient"""
-    clip_vloss: bool = True
-    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    clip_vloss: bool = False
+    """clip the value loss at ±clip_coef around the old value (reference, on normalised rewards; our returns are
+    in the hundreds, where a ±0.2 clip stalls the critic: README "Deviations")"""
     ent_coef: float = 0.001
     """coefficient of the entropy (reference: 0.001)"""
     vf_coef: float = 0.5
@@ -149,9 +150,12 @@ class Args:
     """start the running observation statistics from the expert states (as faopd_ppo.py)"""
     logit_clip: float = 5.0
     """clip the reward logit (GAIL/VAIL/AIRL) or critic value (WAIL) to ±logit_clip before the offset (0: none)"""
-    reward_offset: float = 5.0
-    """constant added to every reward; with --logit-clip equal to it a clearly non-expert pair earns 0, what
-    dying earns (README 'survival bias'); 0 with --logit-clip 0 is the plain signed reward"""
+    reward_offset: float = 0.0
+    """constant added to every reward. With --absorbing it changes no policy's ranking; without, `--reward-offset
+    5` pays what dying pays to a clearly non-expert pair (README 'Terminations')"""
+    absorbing: bool = True
+    """absorbing states (DAC, Kostrikov et al. 2019): a termination leads to an absorbing state that the
+    discriminator scores like any pair, and the return collects its reward r_abs/(1 − γ) (README 'Terminations')"""
     reward_norm: bool = False
     """divide rewards by the running std of the discounted return"""
     reward_clip: float = 0.0
@@ -238,15 +242,16 @@ def load_demonstrations(path, obs_dim, act_dim):
 # >>> shared: evaluation
 def evaluate(act, args, num_episodes, seed):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
-    maps a batch of raw observations to actions. Returns per-episode returns and success flags."""
+    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths."""
     envs = make_vector_env(args, num_episodes, "eval")
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
-    returns, successes = np.zeros(num_episodes), np.zeros(num_episodes)
+    returns, successes, lengths = np.zeros(num_episodes), np.zeros(num_episodes), np.zeros(num_episodes)
     running = np.ones(num_episodes, dtype=bool)
     while running.any():
         obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
         returns += reward * running
+        lengths += running
         for key in ("success", "is_success"):
             if key in infos:
                 successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
@@ -254,7 +259,7 @@ def evaluate(act, args, num_episodes, seed):
                 successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
         running &= ~(term | trunc)
     envs.close()
-    return returns, successes
+    return returns, successes, lengths
 # <<< shared: evaluation
 
 
@@ -412,9 +417,13 @@ def vail_beta_update(beta, kl, args):
 
 
 def airl_logit(disc, agent, s, a, s_next, term, gamma):
-    """AIRL: logit D = f(s, a, s') − log π(a | s) under the current policy (no gradient into π)."""
+    """AIRL: logit D = f(s, a, s') − log π(a | s) under the current policy (no gradient into π). With absorbing
+    states (an extra flag column of s), the absorbing state has a single action: log π = 0 there."""
+    obs_dim = agent.critic[0].in_features
     with torch.no_grad():
-        log_pi = agent.get_action_and_value(s, a)[1]
+        log_pi = agent.get_action_and_value(s[:, :obs_dim], a)[1]
+        if s.shape[1] > obs_dim:
+            log_pi = log_pi * (1 - s[:, obs_dim])
     return disc(s, a, s_next, term, gamma) - log_pi
 
 
@@ -482,7 +491,7 @@ if __name__ == "__main__":
 
     if args.eval_checkpoint:
         agent = load_model(args.eval_checkpoint, args)
-        returns, successes = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
+        returns, successes, _ = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
                                       seed=args.seed + 10_000)
         print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
               f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
@@ -504,7 +513,25 @@ if __name__ == "__main__":
                  "collect_experts.py")
     expert_next_obs = torch.as_tensor(demo.get("next_observations", demo["observations"]), dtype=torch.float32)
     expert_terms = torch.as_tensor(demo.get("terminations", np.zeros(len(expert_obs))), dtype=torch.float32)
-    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
+    # Absorbing states (DAC): states get a flag, 1 only in the absorbing state (state 0, flag 1; its action 0).
+    # A termination's s' is the absorbing state (AIRL then needs no (1 − term) mask), and each termination, the
+    # expert's and each rollout's, adds one absorbing pair (s_abs, 0, s_abs) to its side.
+    flag_dim = int(args.absorbing)
+    absorbing_state = torch.zeros(1, obs_dim + flag_dim)
+    absorbing_state[0, obs_dim:] = 1.0
+    num_expert_terminations = int(expert_terms.sum()) if args.absorbing else 0
+    print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')}; "
+          f"{num_expert_terminations} end by termination)")
+
+    def discriminator_pairs(s_norm, a, s_next_norm, term, num_absorbing):
+        """(s, a, s', termination) as the discriminator sees them, with `num_absorbing` absorbing pairs last."""
+        s, s_next = (torch.cat([x, torch.zeros(len(x), flag_dim)], 1) for x in (s_norm, s_next_norm))
+        if args.absorbing:
+            s_next = torch.where(term[:, None] > 0, absorbing_state, s_next)
+            term = torch.zeros_like(term)
+        n = num_absorbing
+        return (torch.cat([s, absorbing_state.expand(n, -1)]), torch.cat([a, torch.zeros(n, a.shape[1])]),
+                torch.cat([s_next, absorbing_state.expand(n, -1)]), torch.cat([term, torch.zeros(n)]))
 
     # >>> shared: logging
     resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
@@ -520,25 +547,39 @@ if __name__ == "__main__":
     writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
         f"|{key}|{value}|" for key, value in vars(args).items()))
     eval_csv = os.path.join(run_dir, "eval.csv")
+    eval_columns = {"return_mean": "eval/return", "return_std": None, "success_rate": "eval/success_rate",
+                    "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
+                    "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
+                    "sampled_length_mean": None, "episodes": None}
     if not os.path.exists(eval_csv):
         with open(eval_csv, "w") as f:
-            f.write("global_step,return_mean,return_std,success_rate,episodes,wall_s\n")
+            f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
-    def evaluate_and_log(act, global_step):
-        """Evaluation episodes → eval/return, eval/success_rate and a row of eval.csv."""
-        with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
-            returns, successes = evaluate(act, args, args.eval_episodes, seed=args.seed + 10_000)
-        writer.add_scalar("eval/return", returns.mean(), global_step)
-        writer.add_scalar("eval/success_rate", successes.mean(), global_step)
+    def evaluate_and_log(act, global_step, act_sampled=None):
+        """Evaluation episodes of the deployed policy `act` and, if given, of the sampling policy `act_sampled`
+        (the same episodes' seeds) → eval/*, a row of eval.csv; returns the row as a dict."""
+        summary = {}
+        for prefix, policy in (("", act), ("sampled_", act_sampled)):
+            if policy is None:
+                continue
+            with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
+            summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
+                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+        summary["episodes"] = len(returns)
+        for key, tag in eval_columns.items():
+            if tag and key in summary:
+                writer.add_scalar(tag, summary[key], global_step)
         with open(eval_csv, "a") as f:
-            f.write(f"{global_step},{returns.mean():.4f},{returns.std():.4f},{successes.mean():.4f},"
-                    f"{len(returns)},{time.time() - start_time:.1f}\n")
-        return returns, successes
+            f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
+                                                  else str(summary.get(k, "")) for k in eval_columns),
+                              f"{time.time() - start_time:.1f}"]) + "\n")
+        return summary
     # <<< shared: logging
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
-    disc = Discriminator(obs_dim, act_dim, args)
+    disc = Discriminator(obs_dim + flag_dim, act_dim, args)
     disc_optimizer = optim.Adam(disc.parameters(), lr=args.disc_lr)
     vail_beta = args.vail_beta_init
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
@@ -653,13 +694,16 @@ if __name__ == "__main__":
 
             # --- discriminator: update, then the rollout's reward ---------------------------------------
             disc_start = time.time()
-            agent_pairs = (agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim),
-                           agent.normalize(raw_next_obs.reshape(-1, obs_dim)), terms.reshape(-1))
+            rollout_pairs = (agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim),
+                             agent.normalize(raw_next_obs.reshape(-1, obs_dim)), terms.reshape(-1))
+            num_agent_terminations = int(terms.sum()) if args.absorbing else 0
             if (iteration - 1) % args.reward_update_freq == 0:
                 # Expert states go through the student's normaliser, without updating it (SPEC §6).
-                expert_pairs = (agent.normalize(expert_obs), expert_actions, agent.normalize(expert_next_obs),
-                                expert_terms)
-                n_expert, n_agent = len(expert_obs), args.batch_size
+                expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,
+                                                   agent.normalize(expert_next_obs), expert_terms,
+                                                   num_expert_terminations)
+                agent_pairs = discriminator_pairs(*rollout_pairs, num_agent_terminations)
+                n_expert, n_agent = len(expert_pairs[0]), len(agent_pairs[0])
                 mb = min(args.disc_batch_size, n_expert, n_agent)  # equal sizes: WAIL interpolates pairs
                 for _ in range(args.disc_epochs):
                     perm_e, perm_a = torch.randperm(n_expert), torch.randperm(n_agent)
@@ -679,14 +723,23 @@ if __name__ == "__main__":
                 writer.add_scalar("teacher/loss", d_loss.item(), global_step)
                 if args.variant == "vail":
                     writer.add_scalar("teacher/vail_beta", vail_beta, global_step)
-            # Reward of the whole rollout with the discriminator as it is after its update (SPEC §6).
-            learned_reward = reward_logit(disc, agent, *agent_pairs, args)
-            if args.logit_clip > 0:
-                learned_reward = learned_reward.clamp(-args.logit_clip, args.logit_clip)
+            # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
+            # is after its update (SPEC §6).
+            with torch.no_grad():
+                logit = reward_logit(disc, agent, *discriminator_pairs(*rollout_pairs, 1), args)
+            learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
             learned_reward = learned_reward + args.reward_offset
+            learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
             writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
             writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
+            writer.add_scalar("teacher/logit_clip_fraction", (logit[:-1].abs() >= args.logit_clip).float().mean().item()
+                              if args.logit_clip > 0 else 0.0, global_step)
             rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
+            if args.absorbing:
+                # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
+                # beyond the terminal step's own reward (DAC).
+                writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
+                rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
             # >>> shared: reward-scaling
             if args.reward_norm:
                 for step in range(args.num_steps):
@@ -782,28 +835,29 @@ if __name__ == "__main__":
             if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
                     and not last_iteration):
                 eval_start = time.time()
-                returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic),
-                                                                global_step)
-                print(f"step {global_step}: eval return {returns_eval.mean():.1f} ± {returns_eval.std():.1f}, "
-                      f"success {successes_eval.mean():.2f}, SPS {sps}", flush=True)
-                if returns_eval.mean() + successes_eval.mean() * 1e6 > best_eval_score:
-                    best_eval_score = returns_eval.mean() + successes_eval.mean() * 1e6  # success first
+                ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                                      act_sampled=lambda o: agent.act(o, True))
+                print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
+                      f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+                      f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
+                if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
+                    best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
                     save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
                 time_outside_training += time.time() - eval_start
             save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
     except KeyboardInterrupt:
         stop("interrupted")
 
-    returns_eval, successes_eval = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step)
+    ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                          act_sampled=lambda o: agent.act(o, True))
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
-             "return_mean": float(returns_eval.mean()), "return_std": float(returns_eval.std()),
-             "success_rate": float(successes_eval.mean()), "episodes": len(returns_eval), "sps": sps,
-             "wall_s": time.time() - start_time,
+             **ev, "sps": sps, "wall_s": time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
-    print(f"final eval over {len(returns_eval)} episodes: return {returns_eval.mean():.1f} ± "
-          f"{returns_eval.std():.1f}, success {successes_eval.mean():.2f}, SPS {sps}")
+    print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
+          f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+          f"{ev['sampled_success_rate']:.2f}), SPS {sps}")
     if args.save_model:
         model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
         save_model(model_path, agent, args)

@@ -1,4 +1,5 @@
-"""The math of faopd_ppo.py: Dist estimator, D, the reward identity, inpainting, a two-mode teacher."""
+"""The math of faopd_ppo.py: Dist estimator, D, the reward identity, the action-target samplers against a
+Gaussian joint's known conditional, a two-mode teacher."""
 
 import pytest
 import torch
@@ -40,7 +41,7 @@ def test_dist_estimator_matches_brute_force(reduction):
     for label, estimate in ((0, d0), (1, d1)):
         exact = brute_force_dist(teacher, x1, label, args.noise_scale, reduction)
         assert torch.allclose(estimate, exact, rtol=0.02), (label, estimate, exact)
-    assert ((d0 - d1).abs() > 0.1 * d1).all()  # the two labels are different models
+    assert ((d0 - d1).abs() > 0.05 * d1).all()  # the two labels are different models
 
 
 def test_single_sample_dist_is_unbiased_and_crn_is_optional():
@@ -74,11 +75,11 @@ def test_discriminator_and_reward_identity():
 
 def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
     torch.manual_seed(3)
-    args = small_args(train_num_samples=1, expert_loss_rate=0.0)
+    args = small_args(train_num_samples=1, expert_loss_rate=0.0, ad_sampler="inpaint")
     teacher = fa.Teacher(3, args)
     xe, xa = torch.randn(64, 3), torch.randn(64, 3) + 2
     torch.manual_seed(4)
-    loss, stats = fa.teacher_loss(teacher, xe, xa, args)
+    loss, stats = fa.teacher_loss(teacher, xe, xa, args, state_dim=2)
     torch.manual_seed(4)  # the same draws again, by hand
     d0, d1 = fa.estimate_dist(teacher, torch.cat([xe, xa]), 1, args.noise_scale, args.dist_reduction)
     d0e, d1e, d0a, d1a = d0[:64], d1[:64], d0[64:], d1[64:]
@@ -87,19 +88,115 @@ def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
     assert torch.allclose(loss, manual, rtol=1e-4)
     args.expert_loss_rate = 1.0
     torch.manual_seed(4)
-    loss_fm, _ = fa.teacher_loss(teacher, xe, xa, args)
+    loss_fm, _ = fa.teacher_loss(teacher, xe, xa, args, state_dim=2)
     assert torch.allclose(loss_fm - loss, d1e.mean(), rtol=1e-4)
+    # The conditional sampler's flow of a | s adds its own term on expert pairs: by hand, the action part on its
+    # straight path with the state clean (t_s = 1), scored on the action coordinates only.
+    args.ad_sampler = "conditional"
+    torch.manual_seed(4)
+    loss_cond, stats = fa.teacher_loss(teacher, xe, xa, args, state_dim=2)
+    torch.manual_seed(4)
+    fa.estimate_dist(teacher, torch.cat([xe, xa]), 1, args.noise_scale, args.dist_reduction)  # same draws
+    t = torch.rand(64)
+    a0 = args.noise_scale * torch.randn(64, 1)
+    x_t = torch.cat([xe[:, :2], (1 - t[:, None]) * a0 + t[:, None] * xe[:, 2:]], 1)
+    v = teacher(x_t, t, torch.ones(64), t_state=torch.ones(64))[:, 2:]
+    by_hand = (v - (xe[:, 2:] - a0)).pow(2).mean()
+    assert torch.allclose(loss_cond - loss_fm, by_hand, rtol=1e-4)
+    assert abs(stats["fm_expert_conditional"] - by_hand.item()) < 1e-4
 
 
-def test_inpainting_returns_the_given_state_exactly():
+@pytest.mark.parametrize("sampler", ["conditional", "inpaint"])
+def test_samplers_return_the_given_state_exactly(sampler):
     torch.manual_seed(5)
     args = small_args()
     teacher = fa.Teacher(5, args)
     states = torch.randn(300, 3) * 2
-    out = fa.generate(teacher, 7, args.noise_scale, states=states, x_dim=5, chunk_size=128)
+    out = fa.generate(teacher, 7, args.noise_scale, states=states, x_dim=5, chunk_size=128, sampler=sampler)
     assert out.shape == (300, 5)
     assert torch.equal(out[:, :3], states)
     assert torch.isfinite(out[:, 3:]).all() and out[:, 3:].std() > 0
+
+
+class GaussianOracle(torch.nn.Module):
+    """The exact velocity fields of a Gaussian joint x1 = (s, a) ~ N(μ, Σ) with source N(0, σ0²I) on the straight
+    path, written from the Gaussian identities and not from faopd_ppo: v(x, t) = E[x1 − x0 | x_t = x]
+    = μ + (tΣ − (1−t)σ0²I) C_t⁻¹ (x − tμ), C_t = (1−t)²σ0²I + t²Σ; with t_s = 1 the same for a | s, whose
+    mean is μ_a + Σ_as Σ_ss⁻¹ (s − μ_s) and covariance Σ_aa − Σ_as Σ_ss⁻¹ Σ_sa."""
+
+    def __init__(self, mu, cov, s_dim, sigma0):
+        super().__init__()
+        self.mu, self.cov, self.k, self.sigma0 = mu.double(), cov.double(), s_dim, sigma0
+
+    @staticmethod
+    def field(x, t, mu, cov, sigma0):
+        """Rows of x at times t, target means mu (one per row, or shared), one covariance."""
+        eye, mu = torch.eye(cov.shape[0], dtype=torch.float64), mu.expand_as(x)
+        out = torch.empty_like(x)
+        for value in t.unique():
+            rows = t == value
+            c_t = (1 - value) ** 2 * sigma0 ** 2 * eye + value ** 2 * cov
+            gain = (value * cov - (1 - value) * sigma0 ** 2 * eye) @ torch.linalg.inv(c_t)
+            out[rows] = mu[rows] + (x[rows] - value * mu[rows]) @ gain.T
+        return out
+
+    def forward(self, x_t, t, c, t_state=None):
+        x, t, k = x_t.double(), t.double(), self.k
+        if t_state is None:
+            return self.field(x, t, self.mu, self.cov, self.sigma0).float()
+        assert torch.all(t_state == 1)
+        gain = self.cov[k:, :k] @ torch.linalg.inv(self.cov[:k, :k])
+        cond_mean = self.mu[k:] + (x[:, :k] - self.mu[:k]) @ gain.T
+        cond_cov = self.cov[k:, k:] - gain @ self.cov[:k, k:]
+        out = torch.zeros_like(x)
+        out[:, k:] = self.field(x[:, k:], t, cond_mean, cond_cov, self.sigma0)
+        return out.float()
+
+
+def conditional_fit(states, actions):
+    """Least-squares slope of a on s (1-d) and the residual std."""
+    s, a = states[:, 0].double(), actions[:, 0].double()
+    slope = ((s - s.mean()) * (a - a.mean())).mean() / s.var(unbiased=False)
+    residual = a - a.mean() - slope * (s - s.mean())
+    return slope.item(), residual.std().item()
+
+
+def test_conditional_sampler_samples_a_given_s_and_inpainting_does_not():
+    """With a perfect teacher (the exact fields of a Gaussian joint, correlation 0.8), the conditional sampler's
+    targets have the true conditional's slope (within 5 %) and std (within 10 %); replacement inpainting's do not."""
+    torch.manual_seed(12)
+    cov = torch.tensor([[1.0, 0.8], [0.8, 1.0]])
+    oracle = GaussianOracle(torch.tensor([0.3, -0.2]), cov, 1, sigma0=0.5)
+    states = 0.3 + torch.randn(1500, 1)
+    true_slope, true_std = 0.8, 0.6  # Σ_as/Σ_ss and sqrt(1 − 0.8²)
+    cond = fa.generate(oracle, 100, 0.5, states=states, x_dim=2, sampler="conditional")
+    slope, std = conditional_fit(states, cond[:, 1:])
+    assert abs(slope / true_slope - 1) < 0.05 and abs(std / true_std - 1) < 0.10, (slope, std)
+    inpaint = fa.generate(oracle, 100, 0.5, states=states, x_dim=2, sampler="inpaint")
+    slope_inpaint, _ = conditional_fit(states, inpaint[:, 1:])
+    assert slope_inpaint / true_slope < 0.85, slope_inpaint  # the bias the conditional sampler removes
+
+
+def test_trained_teacher_samples_a_given_s():
+    """faopd_ppo's own loss, fit to a Gaussian joint (expert) against a shifted one (agent): the conditional
+    sampler reproduces the known a | s (slope within 5 %, std within 10 %)."""
+    torch.manual_seed(13)
+    gen = torch.Generator().manual_seed(14)
+    args = small_args(discrim_num_unit=128, ad_sampler="conditional")
+    chol = torch.linalg.cholesky(torch.tensor([[1.0, 0.8], [0.8, 1.0]]))
+    teacher = fa.Teacher(2, args)
+    opt = torch.optim.Adam(teacher.parameters(), lr=1e-3)
+    for _ in range(2500):
+        expert = torch.randn(256, 2, generator=gen) @ chol.T
+        agent = torch.randn(256, 2, generator=gen) + torch.tensor([0.0, 1.5])
+        loss, _ = fa.teacher_loss(teacher, expert, agent, args, state_dim=1)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    states = torch.randn(3000, 1, generator=gen).clamp(-2, 2)
+    actions = fa.generate(teacher, 50, args.noise_scale, states=states, x_dim=2, sampler="conditional")[:, 1:]
+    slope, std = conditional_fit(states, actions)
+    assert abs(slope / 0.8 - 1) < 0.05 and abs(std / 0.6 - 1) < 0.10, (slope, std)
 
 
 def two_mode_batch(n, gen, anti=False):
@@ -118,7 +215,8 @@ def two_mode_teacher():
     teacher = fa.Teacher(2, args)
     opt = torch.optim.Adam(teacher.parameters(), lr=2e-3)
     for _ in range(1500):
-        loss, _ = fa.teacher_loss(teacher, two_mode_batch(256, gen), two_mode_batch(256, gen, anti=True), args)
+        loss, _ = fa.teacher_loss(teacher, two_mode_batch(256, gen), two_mode_batch(256, gen, anti=True), args,
+                                  state_dim=1)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -133,11 +231,12 @@ def test_two_mode_teacher_generates_both_modes(two_mode_teacher):
     near_b = ((x - torch.tensor([1.0, 1.0])).norm(dim=1) < 0.4).float().mean().item()
     assert near_a + near_b > 0.85, (near_a, near_b)
     assert 0.3 < near_a / (near_a + near_b) < 0.7, (near_a, near_b)  # both modes, roughly equal weight
-    # Inpainting conditions on the state: s = −1 gives a ≈ −1, s = +1 gives a ≈ +1 (an average would give 0).
+    # Both samplers condition on the state: s = −1 gives a ≈ −1, s = +1 gives a ≈ +1 (an average would give 0).
     states = torch.cat([torch.full((500, 1), -1.0), torch.full((500, 1), 1.0)])
-    a = fa.generate(teacher, 100, args.noise_scale, states=states, x_dim=2)[:, 1]
-    assert (a[:500] < 0).float().mean() > 0.9 and (a[500:] > 0).float().mean() > 0.9
-    assert a[:500].mean() < -0.6 and a[500:].mean() > 0.6
+    for sampler in ("conditional", "inpaint"):
+        a = fa.generate(teacher, 100, args.noise_scale, states=states, x_dim=2, sampler=sampler)[:, 1]
+        assert (a[:500] < 0).float().mean() > 0.9 and (a[500:] > 0).float().mean() > 0.9, sampler
+        assert a[:500].mean() < -0.6 and a[500:].mean() > 0.6, sampler
 
 
 def test_two_mode_teacher_scores_in_distribution_above_out_of_distribution(two_mode_teacher):

@@ -1,0 +1,62 @@
+"""How good are FA-OPD's action-distillation targets? At the expert's own states, draw a_G ~ G_θ(· | s, c=1)
+from a trained teacher with each sampler and compare with the expert's action: the RMS error per action
+dimension, and the draw-to-draw spread (two independent draws at the same state, RMS difference / √2).
+
+    python benchmark/ad_target_error.py 'runs/Walker2d-v5__pilots_faopd-fa-opd__1__*/checkpoint.pt'
+
+The teacher must have been trained with the conditional flow of a | s (`--ad-sampler conditional`, the
+default) for that sampler to mean anything; replacement inpainting (`inpaint`) works on any teacher.
+"""
+
+import argparse
+import glob
+import os
+import sys
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import faopd_ppo as fa  # noqa: E402
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("checkpoint", help="a faopd_ppo.py checkpoint.pt (a glob is fine)")
+    parser.add_argument("--pairs", type=int, default=1000, help="expert pairs to score")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    paths = sorted(glob.glob(args.checkpoint))
+    if not paths:
+        raise SystemExit(f"error: no checkpoint matches {args.checkpoint}")
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(1)
+    print("| checkpoint | step | sampler | K | RMS error to the expert's action (per dim) | draw-to-draw spread |")
+    print("|---|---|---|---|---|---|")
+    for path in paths:
+        state = torch.load(path, weights_only=False)
+        run_args = fa.Args(**{k: v for k, v in state["args"].items() if k in fa.Args.__dataclass_fields__})
+        run_args.teacher_dtype = "float32"
+        safe_env = run_args.env_id.replace(":", "_").replace("/", "_")
+        demo = np.load(run_args.demo_path or os.path.join("demos", f"{safe_env}.npz"))
+        obs = torch.as_tensor(demo["observations"][:args.pairs], dtype=torch.float32)
+        actions = torch.as_tensor(demo["actions"][:args.pairs], dtype=torch.float32)
+        agent = fa.Agent(obs.shape[1], actions.shape[1], run_args.hidden_size, run_args.norm_obs)
+        agent.load_state_dict(state["agent"])
+        flag_dim = int(getattr(run_args, "absorbing", False))
+        states = torch.cat([agent.normalize(obs), torch.zeros(len(obs), flag_dim)], 1)
+        x_dim = states.shape[1] + actions.shape[1]
+        teacher = fa.Teacher(x_dim, run_args)
+        teacher.load_state_dict(state["teacher"])
+        for sampler in ("conditional", "inpaint"):
+            draws = [fa.generate(teacher, run_args.fm_num_steps, run_args.noise_scale, states=states, x_dim=x_dim,
+                                 sampler=sampler)[:, states.shape[1]:] for _ in range(2)]
+            rms = (draws[0] - actions).pow(2).mean(0).sqrt()
+            spread = ((draws[0] - draws[1]).pow(2).mean(0) / 2).sqrt()
+            print(f"| {os.path.basename(os.path.dirname(path))} | {state['global_step']:,} | {sampler} | "
+                  f"{run_args.fm_num_steps} | {rms.mean():.3f} ({', '.join(f'{v:.2f}' for v in rms)}) | "
+                  f"{spread.mean():.3f} |")
+
+
+if __name__ == "__main__":
+    main()
