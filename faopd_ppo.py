@@ -145,8 +145,9 @@ class Args:
     """learning rate of the teacher (paper: 1e-4; reference: 1e-3 goal tasks, 1e-4 locomotion; README)"""
     disc_batch_size: int = 256
     """teacher minibatch (expert and agent pairs each; reference: 128)"""
-    disc_epochs: int = 50
-    """passes over min(expert, agent) pairs per teacher update (reference: 1; README 'Deviations')"""
+    disc_updates: int = 150
+    """teacher minibatch steps per teacher update, a fixed count so that its cost does not grow with the dataset
+    (passes over min(expert, agent) pairs, reshuffled after each; reference: one pass; README 'Deviations')"""
     reward_update_freq: int = 1
     """update the teacher every this many PPO iterations (paper: 1)"""
     expert_loss_rate: float = 1.0
@@ -820,20 +821,20 @@ if __name__ == "__main__":
                 x_expert = torch.cat([teacher_input(agent.normalize(expert_obs), expert_actions),
                                       absorbing_pair.expand(num_expert_terminations, -1)])
                 x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
-                n_pairs = min(len(x_expert), len(x_agent_train))
-                n_batches = max(1, n_pairs // args.disc_batch_size)
-                for _ in range(args.disc_epochs):
-                    perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))
-                    for j in range(n_batches):
-                        sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
-                        with teacher_autocast(args):
-                            t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]],
-                                                           args, state_dim)
-                        if not torch.isfinite(t_loss):
-                            stop(f"error: teacher loss is {t_loss.item()} at step {global_step}")
-                        teacher_optimizer.zero_grad()
-                        t_loss.backward()
-                        teacher_optimizer.step()
+                n_batches = max(1, min(len(x_expert), len(x_agent_train)) // args.disc_batch_size)
+                for update in range(args.disc_updates):
+                    j = update % n_batches
+                    if j == 0:  # a new pass over min(expert, agent) pairs
+                        perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))
+                    sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
+                    with teacher_autocast(args):
+                        t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]],
+                                                       args, state_dim)
+                    if not torch.isfinite(t_loss):
+                        stop(f"error: teacher loss is {t_loss.item()} at step {global_step}")
+                    teacher_optimizer.zero_grad()
+                    t_loss.backward()
+                    teacher_optimizer.step()
                 for key, value in t_stats.items():
                     writer.add_scalar(f"teacher/{key}", value, global_step)
                 writer.add_scalar("teacher/loss", t_loss.item(), global_step)

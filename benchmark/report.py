@@ -80,7 +80,12 @@ def collect(runs, workdir, out_dir):
             os.makedirs(dest, exist_ok=True)
             for name in ("final.json", "eval.csv"):
                 shutil.copy(os.path.join(folder, name), dest)
-            sps = read_sps(folder) if any(f.startswith("events") for f in os.listdir(folder)) else []
+            has_events = any(f.startswith("events") for f in os.listdir(folder))
+            sps = read_sps(folder) if has_events else []
+            if has_events:  # the run's training diagnostics, medians over its iterations (diagnostics.py)
+                from diagnostics import summarize
+
+                json.dump(summarize(folder), open(os.path.join(dest, "diagnostics.json"), "w"), indent=1)
             if sps:
                 with open(os.path.join(dest, "sps.csv"), "w") as f:
                     f.write("global_step,sps\n" + "".join(f"{s},{v:.1f}\n" for s, v in sps))
@@ -226,13 +231,20 @@ def runs_table(records):
     reference = {r["task"]: np.median([q["sps_median"] for q in records
                                        if q["task"] == r["task"] and q["algorithm"] == REFERENCE_ALGORITHM])
                  for r in records if any(q["algorithm"] == REFERENCE_ALGORITHM for q in records)}
-    lines = ["| run | budget | final score | median SPS | SPS / plain PPO | wall-clock |", "|---|---|---|---|---|---|"]
+    lines = ["| run | budget | final score | sampled policy | episode length | median SPS | SPS / plain PPO | wall-clock |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in records:
         sps = "–" if np.isnan(r["sps_median"]) else f"{r['sps_median']:.0f}"
         ratio = r["sps_median"] / reference[r["task"]] if r["task"] in reference else np.nan
-        lines.append(f"| {r['run_id']} | {budget_of([r])} | {fmt(final_score(r), metric_of(r['task']))} | {sps} | "
-                     f"{'–' if np.isnan(ratio) else f'{ratio:.2f}'} | {r['wall_s'] / 60:.1f} min |")
-    return "\n".join(lines) + "\n\nSPS: env steps per second of training (evaluation excluded), median over the " \
+        metric = metric_of(r["task"])
+        sampled = fmt(r["sampled_" + metric], metric) if "sampled_" + metric in r else "–"
+        length = f"{r['length_mean']:.0f}" if "length_mean" in r else "–"
+        lines.append(f"| {r['run_id']} | {budget_of([r])} | {fmt(final_score(r), metric)} | {sampled} | {length} | "
+                     f"{sps} | {'–' if np.isnan(ratio) else f'{ratio:.2f}'} | {r['wall_s'] / 60:.1f} min |")
+    return "\n".join(lines) + "\n\nFinal score: the deployed policy (the mean action; BC: its sampler). Sampled " \
+                              "policy: the same final evaluation with actions sampled from the Gaussian. Episode " \
+                              "length: mean over the final evaluation's episodes (mean action). " \
+                              "SPS: env steps per second of training (evaluation excluded), median over the " \
                               f"run; the ratio divides it by the median SPS of `{REFERENCE_ALGORITHM}` (the plain " \
                               "PPO of collect_experts.py) on the same task. Runs that shared the machine slow each " \
                               "other down.\n"

@@ -75,7 +75,7 @@ def run_runner(grid_path, workdir, *extra, timeout=400):
 def test_resume_after_killed_run(tmp_path, hopper_demo):
     """Kill the runner while its run is in flight; the next invocation resumes it from its checkpoint (not from
     scratch), finishes it, and a third invocation finds nothing to do."""
-    flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --fm-num-steps 4 --num-samples 4 --disc-epochs 1 --eval-every 0"
+    flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --fm-num-steps 4 --num-samples 4 --disc-updates 1 --eval-every 0"
     grid = write_grid(tmp_path / "g.py", "resume", {"fa-opd": f"faopd_ppo.py {flags}"},
                       {"Hopper-v5": {"steps": 128 * 40}}, [1])
     proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir",
@@ -235,7 +235,7 @@ def test_report_on_synthetic_logs(tmp_path):
     assert report.iqm([1, 2, 3, 4, 100, -100, 2, 3]) == pytest.approx(np.mean([2, 2, 3, 3]))
     point, lo, hi = report.stratified_bootstrap_iqm({"a": np.array([0.2, 0.4, 0.6, 0.8])})
     assert lo <= point <= hi and 0.2 <= lo and hi <= 0.8
-    assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | – | 2.0 min |" in open(out / "runs.md").read()
+    assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | – | – | – | 2.0 min |" in open(out / "runs.md").read()
     for name in ("curves_Hopper-v5.png", "curves_faopd_envs_FetchPick-v0.png"):
         assert os.path.getsize(out / name) > 10_000
     assert "Made by `python benchmark/run.py synthetic`" in text
@@ -257,9 +257,10 @@ def test_readme_block_replacement(tmp_path):
 def test_sps_ratio_against_the_plain_ppo():
     common = {"task": "Hopper-v5", "wall_s": 60.0, "return_mean": 1.0, "success_rate": 0.0, "global_step": 10}
     records = [dict(common, run_id="ppo", algorithm="ppo-true-reward", sps_median=2000.0),
-               dict(common, run_id="faopd", algorithm="fa-opd", sps_median=1200.0),
+               dict(common, run_id="faopd", algorithm="fa-opd", sps_median=1200.0, sampled_return_mean=0.5,
+                    length_mean=123.0),
                dict(common, run_id="bc", algorithm="fp", sps_median=float("nan"), gradient_steps=5)]
     table = report.runs_table(records)
-    assert "| ppo | 10 env steps | 1.0 | 2000 | 1.00 |" in table
-    assert "| faopd | 10 env steps | 1.0 | 1200 | 0.60 |" in table
-    assert "| bc | 5 gradient steps | 1.0 | – | – |" in table
+    assert "| ppo | 10 env steps | 1.0 | – | – | 2000 | 1.00 |" in table
+    assert "| faopd | 10 env steps | 1.0 | 0.5 | 123 | 1200 | 0.60 |" in table  # the sampled policy beside it
+    assert "| bc | 5 gradient steps | 1.0 | – | – | – | – |" in table
