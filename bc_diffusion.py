@@ -1,6 +1,6 @@
-"""Diffusion behaviour cloning: the DP (Diffusion Policy) baseline of FA-OPD (SPEC §5).
+"""Diffusion behaviour cloning: the DP (Diffusion Policy) baseline of FA-OPD.
 
-Paper: "FA-OPD" (../shared/paper/fa-opd.tex), baseline appendix; DDPM (Ho et al. 2020) with ε-prediction,
+Paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher" (FA-OPD), baseline appendix; DDPM (Ho et al. 2020) with ε-prediction,
 conditioned on the normalised state, cloned from the demonstrations without environment interaction.
 Training: a_k = sqrt(ᾱ_k)·a + sqrt(1 − ᾱ_k)·ε, loss ‖ε − ε_θ(a_k, k | s)‖². Acting: ancestral DDPM sampling
 over all T steps, or DDIM (η = 0) over `--num-inference-steps` < T evenly spaced steps.
@@ -98,7 +98,7 @@ class Args:
 # >>> shared: make-env
 def make_env(env_id, env_kwargs, idx, capture_video, run_name):
     """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
-    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    by the caller, not by a wrapper, so the executed action is explicit and the action space keeps
     its finite bounds."""
 
     def thunk():
@@ -116,7 +116,7 @@ def make_env(env_id, env_kwargs, idx, capture_video, run_name):
 
 
 def make_vector_env(args, num_envs, run_name, capture_video=False):
-    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    """SAME_STEP autoreset: a finished episode's true last observation is in info['final_obs'] and
     the observation returned with it already belongs to the next episode, so no transition spans two."""
     try:
         env_kwargs = json.loads(args.env_kwargs)

@@ -1,6 +1,6 @@
-"""Flow-matching behaviour cloning: the FP (Flow Matching Policy) baseline of FA-OPD (SPEC §5).
+"""Flow-matching behaviour cloning: the FP (Flow Matching Policy) baseline of FA-OPD.
 
-Paper: "FA-OPD" (../shared/paper/fa-opd.tex), Sec. 3.1 (flow matching as a policy class) and the baseline
+Paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher" (FA-OPD), Sec. 3.1 (flow matching as a policy class) and the baseline
 appendix. A conditional flow-matching policy a | s is cloned from the demonstrations and never interacts with
 the environment during training: straight (OT) path a_t = (1 − t)·a0 + t·a, a0 ~ N(0, σ²I), velocity MLP
 v(a_t, t | s_norm) regressed onto a − a0 (the FM loss of Sec. 3.1); acting integrates the ODE with K Euler
@@ -97,7 +97,7 @@ class Args:
 # >>> shared: make-env
 def make_env(env_id, env_kwargs, idx, capture_video, run_name):
     """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
-    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    by the caller, not by a wrapper, so the executed action is explicit and the action space keeps
     its finite bounds."""
 
     def thunk():
@@ -115,7 +115,7 @@ def make_env(env_id, env_kwargs, idx, capture_video, run_name):
 
 
 def make_vector_env(args, num_envs, run_name, capture_video=False):
-    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    """SAME_STEP autoreset: a finished episode's true last observation is in info['final_obs'] and
     the observation returned with it already belongs to the next episode, so no transition spans two."""
     try:
         env_kwargs = json.loads(args.env_kwargs)

@@ -1,4 +1,4 @@
-"""Make an expert for a task and write its demonstrations (FA-OPD, SPEC §3).
+"""Make an expert for a task and write its demonstrations (FA-OPD).
 
     python collect_experts.py --env-id Hopper-v5                  # the task's recipe (RECIPES): PPO, then demos
     python collect_experts.py --env-id Hopper-v5 --algo sac       # SAC on the true reward instead
@@ -205,7 +205,7 @@ class Args:
 # >>> shared: make-env
 def make_env(env_id, env_kwargs, idx, capture_video, run_name):
     """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
-    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    by the caller, not by a wrapper, so the executed action is explicit and the action space keeps
     its finite bounds."""
 
     def thunk():
@@ -223,7 +223,7 @@ def make_env(env_id, env_kwargs, idx, capture_video, run_name):
 
 
 def make_vector_env(args, num_envs, run_name, capture_video=False):
-    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    """SAME_STEP autoreset: a finished episode's true last observation is in info['final_obs'] and
     the observation returned with it already belongs to the next episode, so no transition spans two."""
     try:
         env_kwargs = json.loads(args.env_kwargs)
@@ -464,7 +464,7 @@ def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=N
                                "truncations", "successes")}
         done = False
         while not done:
-            # The action the env executes (clipped to its bounds) is the one the expert demonstrates (SPEC §6).
+            # The action the env executes (clipped to its bounds) is the one the expert demonstrates.
             action = np.clip(act_fn(obs), env.action_space.low, env.action_space.high)
             next_obs, reward, term, trunc, info = env.step(action)
             rec["observations"].append(obs)
@@ -890,7 +890,7 @@ def train_ppo(args, envs, run_name, expert_path):
     obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
     raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
     actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
-    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
     raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
@@ -971,7 +971,7 @@ def train_ppo(args, envs, run_name, expert_path):
                 if "final_obs" in infos:
                     done_envs = np.nonzero(infos["_final_obs"])[0]
                     real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
-                    # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
+                    # Bootstrap on truncation, not on termination: V of the true last observation.
                     cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
                     if len(cut) and not args.timeout_terminal:
                         with torch.no_grad():

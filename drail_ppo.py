@@ -1,7 +1,7 @@
-"""DRAIL with PPO: a diffusion-model discriminator for adversarial imitation (SPEC §5).
+"""DRAIL with PPO: a diffusion-model discriminator for adversarial imitation.
 
 Paper: DRAIL, "Diffusion-Reward Adversarial Imitation Learning" (Lai et al. 2024); FA-OPD's strongest
-baseline (../shared/paper/fa-opd.tex). A class-conditional DDPM ε-network over the joint x = (s_norm, a),
+baseline ("Adversarial Dual On-Policy Distillation from Expressive Teacher"). A class-conditional DDPM ε-network over the joint x = (s_norm, a),
 c ∈ {1 expert, 0 agent}; its single-step denoising losses L⁺ = L(x | 1), L⁻ = L(x | 0) give
 D = sigmoid(L⁻ − L⁺), trained with BCE; PPO maximises the logit reward L⁻ − L⁺ (here averaged over 4 (k, ε)
 draws, clipped to ±2 and offset by 2 so that dying is never paid: README). Everything else is
@@ -120,7 +120,7 @@ class Args:
     """treat time-limit truncations as terminal, without bootstrapping (the reference on locomotion; biased)"""
     # <<< shared: args-ppo
 
-    # --- DRAIL: diffusion-model discriminator (SPEC §5) -----------------------------------------------------
+    # --- DRAIL: diffusion-model discriminator -----------------------------------------------------
     diffusion_steps: int = 1000
     """T of the DDPM schedule over the joint (s, a)"""
     beta_schedule: str = "cosine"
@@ -178,7 +178,7 @@ class Args:
 # >>> shared: make-env
 def make_env(env_id, env_kwargs, idx, capture_video, run_name):
     """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
-    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    by the caller, not by a wrapper, so the executed action is explicit and the action space keeps
     its finite bounds."""
 
     def thunk():
@@ -196,7 +196,7 @@ def make_env(env_id, env_kwargs, idx, capture_video, run_name):
 
 
 def make_vector_env(args, num_envs, run_name, capture_video=False):
-    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    """SAME_STEP autoreset: a finished episode's true last observation is in info['final_obs'] and
     the observation returned with it already belongs to the next episode, so no transition spans two."""
     try:
         env_kwargs = json.loads(args.env_kwargs)
@@ -555,7 +555,7 @@ if __name__ == "__main__":
     obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
     raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
     actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
-    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
     raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
@@ -641,7 +641,7 @@ if __name__ == "__main__":
                 if "final_obs" in infos:
                     done_envs = np.nonzero(infos["_final_obs"])[0]
                     real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
-                    # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
+                    # Bootstrap on truncation, not on termination: V of the true last observation.
                     cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
                     if len(cut) and not args.timeout_terminal:
                         with torch.no_grad():
@@ -682,7 +682,7 @@ if __name__ == "__main__":
                     writer.add_scalar(f"teacher/{key}", value, global_step)
                 writer.add_scalar("teacher/loss", d_loss.item(), global_step)
             # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
-            # is after its update (SPEC §6).
+            # is after its update.
             with torch.no_grad():
                 logit = drail_logit(disc, torch.cat([x_agent, absorbing_pair]), args.num_samples)
             learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit

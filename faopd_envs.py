@@ -1,4 +1,4 @@
-"""The paper's four goal tasks on gymnasium / gymnasium-robotics (SPEC §3), reachable from every script as
+"""The paper's four goal tasks on gymnasium / gymnasium-robotics, reachable from every script as
 `--env-id faopd_envs:<Id>` (gymnasium imports this module, which registers them):
 
     faopd_envs:Maze2d-v0      point mass in PointMaze_Medium: random start and goal cells, 400 steps

@@ -1,6 +1,7 @@
 """FA-OPD: adversarial dual on-policy distillation from a flow-matching teacher, with PPO.
 
-Paper: "FA-OPD" (../shared/paper/fa-opd.tex), Sec. 3 and Appendix G; specification: SPEC.md §1–2, §6.
+Paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher" (FA-OPD), Sec. 3 and Appendix G;
+reference code: github.com/vanzll/FA-OPD.
 
 One conditional flow-matching (FM) teacher v_θ(x_t, t | c) over the joint x = (s_norm, a), c ∈ {1 expert,
 0 agent}, is co-trained with an MLP student π_φ and distils into it through two channels:
@@ -218,7 +219,7 @@ class Args:
 # >>> shared: make-env
 def make_env(env_id, env_kwargs, idx, capture_video, run_name):
     """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
-    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    by the caller, not by a wrapper, so the executed action is explicit and the action space keeps
     its finite bounds."""
 
     def thunk():
@@ -236,7 +237,7 @@ def make_env(env_id, env_kwargs, idx, capture_video, run_name):
 
 
 def make_vector_env(args, num_envs, run_name, capture_video=False):
-    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    """SAME_STEP autoreset: a finished episode's true last observation is in info['final_obs'] and
     the observation returned with it already belongs to the next episode, so no transition spans two."""
     try:
         env_kwargs = json.loads(args.env_kwargs)
@@ -689,7 +690,7 @@ if __name__ == "__main__":
     obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
     raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
     actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
-    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
     raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
@@ -793,7 +794,7 @@ if __name__ == "__main__":
                 if "final_obs" in infos:
                     done_envs = np.nonzero(infos["_final_obs"])[0]
                     real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
-                    # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
+                    # Bootstrap on truncation, not on termination: V of the true last observation.
                     cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
                     if len(cut) and not args.timeout_terminal:
                         with torch.no_grad():
@@ -839,7 +840,7 @@ if __name__ == "__main__":
                     writer.add_scalar(f"teacher/{key}", value, global_step)
                 writer.add_scalar("teacher/loss", t_loss.item(), global_step)
             # Reward of the whole rollout (and of the absorbing pair, the last row) with the teacher as it is
-            # after its update (SPEC §6).
+            # after its update.
             dist0, dist1 = estimate_dist_chunked(teacher, torch.cat([x_agent, absorbing_pair]), args)
             logit = discriminator_logit(dist0, dist1, args.temperature)
             learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit

@@ -1,7 +1,7 @@
-"""Adversarial imitation baselines with PPO: GAIL, VAIL, WAIL and AIRL (SPEC §5), one flag apart.
+"""Adversarial imitation baselines with PPO: GAIL, VAIL, WAIL and AIRL, one flag apart.
 
 Papers: GAIL (Ho & Ermon 2016), VAIL (Peng et al. 2019), WAIL (Xiao et al. 2019; WGAN-GP critic), AIRL
-(Fu et al. 2018); FA-OPD's baselines (../shared/paper/fa-opd.tex, "Baseline Details"). The discriminator sees
+(Fu et al. 2018); FA-OPD's baselines ("Adversarial Dual On-Policy Distillation from Expressive Teacher", "Baseline Details"). The discriminator sees
 (s_norm, a) through the student's observation normaliser, exactly as faopd_ppo.py's teacher does; everything
 else (PPO, rollout, evaluation, logging, checkpoints) is faopd_ppo.py's code word for word, so that
 `diff faopd_ppo.py gail_ppo.py` shows only the discriminator and its reward.
@@ -120,7 +120,7 @@ class Args:
     """treat time-limit truncations as terminal, without bootstrapping (the reference on locomotion; biased)"""
     # <<< shared: args-ppo
 
-    # --- adversarial imitation (SPEC §5) -----------------------------------------------------------------
+    # --- adversarial imitation -----------------------------------------------------------------
     variant: str = "gail"
     """`gail` (BCE discriminator), `vail` (+ variational information bottleneck), `wail` (Wasserstein critic
     + gradient penalty), `airl` (f = g(s,a) + γh(s') − h(s), D = exp f / (exp f + π(a|s)))"""
@@ -174,7 +174,7 @@ class Args:
 # >>> shared: make-env
 def make_env(env_id, env_kwargs, idx, capture_video, run_name):
     """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
-    by the caller, not by a wrapper, so the executed action is explicit (SPEC §6) and the action space keeps
+    by the caller, not by a wrapper, so the executed action is explicit and the action space keeps
     its finite bounds."""
 
     def thunk():
@@ -192,7 +192,7 @@ def make_env(env_id, env_kwargs, idx, capture_video, run_name):
 
 
 def make_vector_env(args, num_envs, run_name, capture_video=False):
-    """SAME_STEP autoreset (SPEC §6): a finished episode's true last observation is in info['final_obs'] and
+    """SAME_STEP autoreset: a finished episode's true last observation is in info['final_obs'] and
     the observation returned with it already belongs to the next episode, so no transition spans two."""
     try:
         env_kwargs = json.loads(args.env_kwargs)
@@ -589,7 +589,7 @@ if __name__ == "__main__":
     obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
     raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
     actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
-    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed (SPEC §6)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
     raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
@@ -676,7 +676,7 @@ if __name__ == "__main__":
                 if "final_obs" in infos:
                     done_envs = np.nonzero(infos["_final_obs"])[0]
                     real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
-                    # Bootstrap on truncation, not on termination (SPEC §6): V of the true last observation.
+                    # Bootstrap on truncation, not on termination: V of the true last observation.
                     cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
                     if len(cut) and not args.timeout_terminal:
                         with torch.no_grad():
@@ -698,7 +698,7 @@ if __name__ == "__main__":
                              agent.normalize(raw_next_obs.reshape(-1, obs_dim)), terms.reshape(-1))
             num_agent_terminations = int(terms.sum()) if args.absorbing else 0
             if (iteration - 1) % args.reward_update_freq == 0:
-                # Expert states go through the student's normaliser, without updating it (SPEC §6).
+                # Expert states go through the student's normaliser, without updating it.
                 expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,
                                                    agent.normalize(expert_next_obs), expert_terms,
                                                    num_expert_terminations)
@@ -724,7 +724,7 @@ if __name__ == "__main__":
                 if args.variant == "vail":
                     writer.add_scalar("teacher/vail_beta", vail_beta, global_step)
             # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
-            # is after its update (SPEC §6).
+            # is after its update.
             with torch.no_grad():
                 logit = reward_logit(disc, agent, *discriminator_pairs(*rollout_pairs, 1), args)
             learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit

@@ -30,7 +30,7 @@ sys.path.insert(0, HERE)
 sys.path.insert(0, REPO)  # faopd_envs, for the random-policy scores of its tasks
 from summarize import load_record, read_sps  # noqa: E402
 
-# Paper's main table (SPEC §4): final success rate or return, and the reference step budgets.
+# Paper's main table: final success rate or return, and the reference step budgets.
 PAPER = {
     "DRAIL": {"Ant-goal": 0.7142, "Maze2d": 0.7780, "Hand-rotate": 0.7775, "Fetch-pick": 0.7052, "Hopper": 3182.60, "Walker2d": 3122.69},
     "GAIL": {"Ant-goal": 0.6465, "Maze2d": 0.6902, "Hand-rotate": 0.9317, "Fetch-pick": 0.2798, "Hopper": 2921.73, "Walker2d": 1698.25},
@@ -138,7 +138,7 @@ def main_table(records, grid):
             cells.append("–" if paper is None else fmt(paper, metric))
         lines.append(f"| {algo} | " + " | ".join(cells) + " |")
     note = ("\nOurs: final evaluation (deterministic mean action, separate episodes, "
-            f"{records[0]['episodes']} per run), mean ± std over seeds. Paper: SPEC §4, at the paper's budgets "
+            f"{records[0]['episodes']} per run), mean ± std over seeds. Paper: its main table, at the paper's budgets "
             "(stated in the header), not at ours.\n")
     return "\n".join(lines) + "\n" + note
 

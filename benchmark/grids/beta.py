@@ -1,4 +1,4 @@
-"""β ablation (SPEC §4): FA-OPD on Fetch-pick with action-distillation weight β ∈ {0, 0.1, 0.5, 1, 2, 5, 10}."""
+"""β ablation: FA-OPD on Fetch-pick with action-distillation weight β ∈ {0, 0.1, 0.5, 1, 2, 5, 10}."""
 
 STUDY = "beta"
 SEEDS = [1, 2, 3, 4]

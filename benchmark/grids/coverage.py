@@ -1,4 +1,4 @@
-"""RQ2, expert coverage (SPEC §4): Maze2d with demonstrations from 25 / 50 / 75 / 100 % of the start/goal cells."""
+"""RQ2, expert coverage: Maze2d with demonstrations from 25 / 50 / 75 / 100 % of the start/goal cells."""
 
 STUDY = "coverage"
 SEEDS = [1, 2, 3, 4]

@@ -1,4 +1,4 @@
-"""RQ2, amount of expert data (SPEC §4): Walker2d-v5 with 1000 / 1500 / 2000 / 2500 expert transitions
+"""RQ2, amount of expert data: Walker2d-v5 with 1000 / 1500 / 2000 / 2500 expert transitions
 (the first N transitions of the shipped pool), 8M env steps, 4 seeds."""
 
 STUDY = "data_size"

@@ -1,4 +1,4 @@
-"""RQ4, flow-matching policies trained online (SPEC §4): FM-PPO and FPO heads on Maze2d with the true reward,
+"""RQ4, flow-matching policies trained online: FM-PPO and FPO heads on Maze2d with the true reward,
 and under FA-OPD's learned reward (+ action distillation), against the Gaussian FA-OPD student. Needs
 fm_ppo.py and fpo.py (the FM-policy issue); the runner says so if they are missing."""
 

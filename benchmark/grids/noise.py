@@ -1,4 +1,4 @@
-"""RQ2, generalisation to noise (SPEC §4): Hand-rotate and Fetch-pick with initial-state and goal noise ratios
+"""RQ2, generalisation to noise: Hand-rotate and Fetch-pick with initial-state and goal noise ratios
 1.00 … 2.25 (1.00 = the demonstrations' setting), FA-OPD and the cloners, 4 seeds, reference budgets."""
 
 STUDY = "noise"

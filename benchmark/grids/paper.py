@@ -1,4 +1,4 @@
-"""paper profile: the main table (RQ1, SPEC §4): every method × the six tasks × 4 seeds at the reference step
+"""paper profile: the main table (RQ1): every method × the six tasks × 4 seeds at the reference step
 budgets (Ant-goal 5M, Maze2d 5M, Hand-rotate 3M, Fetch-pick 10M, Hopper 25M, Walker2d 8M env steps), with each
 task's shipped default demonstrations. 1.34 billion env steps in all (6 online methods × 56M × 4 seeds): at the
 1–2.5k steps/s per core measured on Hopper here, some 150–400 CPU-hours; meant for a cluster (`--backend ray`).
@@ -26,6 +26,6 @@ ALGORITHMS = {
     "fp": "bc_flow.py",
     "fa-opd": "faopd_ppo.py",
 }
-# Goal tasks: the reference's longer rollouts (T = 500) and more evaluation episodes (SPEC §2).
+# Goal tasks: the reference's longer rollouts (T = 500) and more evaluation episodes.
 COMMON = "--eval-every 250000 --eval-episodes 50"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 50"

@@ -1,4 +1,4 @@
-"""RQ3, robustness to sub-optimal experts (SPEC §4): Walker2d-v5 with one trajectory from each of five experts
+"""RQ3, robustness to sub-optimal experts: Walker2d-v5 with one trajectory from each of five experts
 of increasing quality (paper IDs 1–5: returns ≈ 265, 1966, 2662, 4654, 5357; ours are recorded in the files),
 DP, FP and FA-OPD, 8M env steps, 4 seeds."""
 
