@@ -193,7 +193,9 @@ class Args:
     ad_reduction: str = "sum"
     """`sum` over action dims (paper ‖·‖²) or `mean` (reference 0.5 × MSE: use with --beta 0.5)"""
     ad_states: str = "student"
-    """`student` (paper: student-visited states, inpainting) or `teacher` (reference: joint samples of c=1)"""
+    """where a_G is drawn: `student` (paper: the student-visited states), `both` (DAgger's aggregate: the visited
+    states and as many of the expert's, each minibatch the same number of each), or `teacher` (reference: joint
+    samples of the c=1 teacher, drawn for every minibatch)"""
     ad_teacher_samples: int = 1024
     """with --ad-states teacher: joint samples per PPO minibatch"""
     ad_teacher_steps: int = 40
@@ -567,7 +569,7 @@ def teacher_loss(teacher, x_expert, x_agent, args, state_dim):
     loss = bce + args.expert_loss_rate * d1_e.mean() + args.agent_loss_rate * d1_a.mean()
     stats = {"bce": bce.item(), "fm_expert": d1_e.mean().item(), "D_expert": torch.sigmoid(logit_e).mean().item(),
              "D_agent": torch.sigmoid(logit_a).mean().item()}
-    if args.ad_sampler == "conditional" and args.beta > 0 and args.ad_states == "student":
+    if args.ad_sampler == "conditional" and args.beta > 0 and args.ad_states != "teacher":
         fm_conditional = conditional_flow_matching_error(teacher, x_expert, state_dim, args.noise_scale,
                                                          args.dist_reduction).mean()
         loss = loss + args.expert_loss_rate * fm_conditional
@@ -578,7 +580,7 @@ def teacher_loss(teacher, x_expert, x_agent, args, state_dim):
 def check_args(args):
     choices = {"teacher_arch": ("mlp", "resnet"), "dist_reduction": ("mean", "sum"),
                "ad_sampler": ("conditional", "inpaint"),
-               "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"), "ad_states": ("student", "teacher"),
+               "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"), "ad_states": ("student", "both", "teacher"),
                "teacher_dtype": ("auto", "float32", "bfloat16")}
     for name, allowed in choices.items():
         if getattr(args, name) not in allowed:
@@ -746,8 +748,11 @@ if __name__ == "__main__":
         reparameterised sample a_π = μ + σ·ε (`sample`: ∂ reaches σ too)."""
         if args.beta == 0:
             return 0.0
-        if args.ad_states == "student":
+        if args.ad_states in ("student", "both"):
             states, targets = b_obs[mb_inds], ad_targets[mb_inds]
+            if args.ad_states == "both":
+                pick = torch.randint(len(expert_ad_states), (len(mb_inds),))
+                states, targets = torch.cat([states, expert_ad_states[pick]]), torch.cat([targets, expert_ad_targets[pick]])
         else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
             with teacher_autocast(args):
                 joint = generate(teacher, args.ad_teacher_steps, args.noise_scale,
@@ -868,12 +873,20 @@ if __name__ == "__main__":
             if args.reward_clip > 0:
                 rewards.clamp_(-args.reward_clip, args.reward_clip)
             # <<< shared: reward-scaling
-            # Action-distillation targets a_G ~ G_θ(· | s, c=1) at the visited states, once per rollout.
-            if args.beta > 0 and args.ad_states == "student":
+            # Action-distillation targets a_G ~ G_θ(· | s, c=1) at the visited states (and, with `both`, at up to
+            # as many expert states), once per rollout.
+            if args.beta > 0 and args.ad_states != "teacher":
+                ad_states = x_agent[:, :state_dim]
+                if args.ad_states == "both":
+                    pick = torch.randperm(len(expert_obs))[:args.batch_size]
+                    expert_ad_states = teacher_input(agent.normalize(expert_obs[pick]), expert_actions[pick])[:, :state_dim]
+                    ad_states = torch.cat([ad_states, expert_ad_states])
                 with teacher_autocast(args):
-                    ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=x_agent[:, :state_dim],
-                                          x_dim=x_dim, chunk_size=args.chunk_size, sampler=args.ad_sampler
-                                          )[:, state_dim:].float()
+                    ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=ad_states, x_dim=x_dim,
+                                          chunk_size=args.chunk_size, sampler=args.ad_sampler)[:, state_dim:].float()
+                if args.ad_states == "both":
+                    ad_targets, expert_ad_targets = ad_targets[:args.batch_size], ad_targets[args.batch_size:]
+                    expert_ad_states = expert_ad_states[:, :obs_dim]
             writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
 
             # >>> shared: gae

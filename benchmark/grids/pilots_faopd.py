@@ -1,7 +1,7 @@
 """Pilots for the FA-OPD defaults of README "Terminations", "Action targets" and "Deviations": the new
 defaults (AD on the mean action, the conditional sampler, absorbing states, no value clipping) against the
 same with the earlier clip + offset treatment of terminations instead of absorbing states, on two locomotion
-tasks and one goal task, two seeds each, at half the cpu budgets; and a weaker teacher on Walker2d and Maze2d.
+tasks and one goal task, two seeds each, at half the cpu budgets; a weaker teacher on Walker2d and Maze2d; AD at the visited and the expert states on the locomotion tasks.
 
     python benchmark/run.py pilots_faopd --workers 2
 """
@@ -11,13 +11,15 @@ SEEDS = [1, 2]
 TASKS = {
     "Walker2d-v5": {"steps": 499_712},            # 122 iterations of 32 × 128
     "Hopper-v5": {"steps": 499_712, "skip": ["fa-opd-du30"]},
-    "faopd_envs:Maze2d-v0": {"steps": 299_008},   # 73 iterations
+    "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-adboth"]},   # 73 iterations
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py",
     "fa-opd-offset": "faopd_ppo.py --no-absorbing --reward-offset 5",
     # a weaker teacher (5× fewer minibatch steps per update): does the reward stay informative?
     "fa-opd-du30": "faopd_ppo.py --disc-updates 30",
+    # action distillation at DAgger's aggregate: the visited states and as many expert states
+    "fa-opd-adboth": "faopd_ppo.py --ad-states both",
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
