@@ -122,3 +122,32 @@ def test_demo_dimension_mismatch(tmp_path):
 def test_unknown_env_id(tmp_path):
     msg = bad_input_error(tmp_path, "--env-id", "Hoper-v5")
     assert msg.startswith("error: cannot make env 'Hoper-v5'") and "module:EnvId" in msg
+
+
+def ad_loss_series(run_dir):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(run_dir)
+    acc.Reload()
+    return [round(e.value, 6) for e in acc.Scalars("losses/action_distillation")]
+
+
+def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
+    """Each AD variant flag changes what the student is distilled on (same seed, same budget): the AD loss of
+    every variant is finite and differs from the default's."""
+    common = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "256",
+              "--eval-every", "0", "--eval-episodes", "1"]
+    series = {}
+    for name, flags in {"default": [], "both": ["--ad-states", "both"], "inpaint": ["--ad-sampler", "inpaint"],
+                        "sample": ["--ad-action", "sample"], "teacher": ["--ad-states", "teacher",
+                                                                         "--ad-teacher-samples", "64"]}.items():
+        cwd = tmp_path / name
+        cwd.mkdir()
+        proc = run_script("faopd_ppo.py", *common, *flags, cwd=cwd)
+        assert proc.returncode == 0, (name, proc.stderr)
+        (run_dir,) = run_dirs(cwd)
+        series[name] = ad_loss_series(run_dir)
+        assert series[name] and np.isfinite(series[name]).all(), name
+    for name, values in series.items():
+        if name != "default":
+            assert values != series["default"], name
