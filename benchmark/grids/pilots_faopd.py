@@ -12,6 +12,8 @@ TASKS = {
     "Walker2d-v5": {"steps": 499_712},            # 122 iterations of 32 × 128
     "Hopper-v5": {"steps": 499_712, "skip": ["fa-opd-du30"]},
     "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-adboth"]},   # 73 iterations
+    # does the deployed (mean-action) student succeed where the sampled one does?
+    "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth"]},
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py",
