@@ -10,10 +10,11 @@ STUDY = "pilots_faopd"
 SEEDS = [1, 2]
 TASKS = {
     "Walker2d-v5": {"steps": 499_712},            # 122 iterations of 32 × 128
-    "Hopper-v5": {"steps": 499_712, "skip": ["fa-opd-du30"]},
-    "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-adboth"]},   # 73 iterations
+    "Hopper-v5": {"steps": 499_712, "skip": ["fa-opd-du30", "fa-opd-noclip"]},
+    "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-adboth", "fa-opd-noclip", "fa-opd-vclip"]},
     # does the deployed (mean-action) student succeed where the sampled one does?
-    "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth"]},
+    "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth",
+                                                                      "fa-opd-noclip", "fa-opd-vclip"]},
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py",
@@ -22,6 +23,10 @@ ALGORITHMS = {
     "fa-opd-du30": "faopd_ppo.py --disc-updates 30",
     # action distillation at DAgger's aggregate: the visited states and as many expert states
     "fa-opd-adboth": "faopd_ppo.py --ad-states both",
+    # the logit unclipped (absorbing states keep its sign harmless), rewards scaled by the return's running std
+    "fa-opd-noclip": "faopd_ppo.py --logit-clip 0 --reward-norm",
+    # the value loss clipped at ±0.2 (the earlier default): how well does the critic fit?
+    "fa-opd-vclip": "faopd_ppo.py --clip-vloss",
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
