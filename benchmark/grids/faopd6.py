@@ -1,0 +1,26 @@
+"""FA-OPD with its final defaults on all six tasks at the cpu budgets, 3 seeds, from each task's shipped
+default demonstrations, with the offline cloners FP and DP on the same data as the floor.
+
+    python benchmark/run.py faopd6                 # ≈ 4 h on a 2-core machine; resumable: rerun to continue
+    python benchmark/report.py faopd6 --update-readme
+"""
+
+STUDY = "faopd6"
+SEEDS = [1, 2, 3]
+LOCOMOTION = {"gradient_steps": 50_000, "flags": "--eval-episodes 10"}
+GOAL = {"gradient_steps": 50_000, "flags": "--eval-episodes 50"}  # a success rate wants more episodes
+TASKS = {
+    "Hopper-v5": dict(LOCOMOTION, steps=999_424),                 # 244 iterations of 32 × 128
+    "Walker2d-v5": dict(LOCOMOTION, steps=999_424),
+    "faopd_envs:Maze2d-v0": dict(GOAL, steps=499_712),            # 122 iterations
+    "faopd_envs:FetchPick-v0": dict(GOAL, steps=499_712),
+    "faopd_envs:HandRotate-v0": dict(GOAL, steps=299_008),        # 73 iterations
+    "faopd_envs:AntGoal-v0": dict(GOAL, steps=499_712),
+}
+ALGORITHMS = {
+    "fa-opd": "faopd_ppo.py",
+    "fp": "bc_flow.py",
+    "dp": "bc_diffusion.py",
+}
+COMMON = "--eval-every 50000"
+OFFLINE_COMMON = "--eval-every 10000"
