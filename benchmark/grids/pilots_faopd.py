@@ -1,7 +1,8 @@
-"""Pilots for the FA-OPD defaults of README "Terminations", "Action targets" and "Deviations": the new
-defaults (AD on the mean action, the conditional sampler, absorbing states, no value clipping) against the
-same with the earlier clip + offset treatment of terminations instead of absorbing states, on two locomotion
-tasks and one goal task, two seeds each, at half the cpu budgets; a weaker teacher on Walker2d and Maze2d; AD at the visited and the expert states on the locomotion tasks.
+"""Pilots for the FA-OPD defaults of README "Terminations", "Action targets" and "Deviations", two seeds each
+at half the cpu budgets: `fa-opd`, the first new defaults (AD on the mean action at the visited states, the
+conditional sampler, absorbing states, no value clipping); `fa-opd-adboth`, AD at the visited and as many
+expert states (DAgger's aggregate); and, each against `fa-opd-adboth`, the earlier clip + offset treatment of
+terminations instead of absorbing states, a weaker teacher, the unclipped logit, value clipping.
 
     python benchmark/run.py pilots_faopd --workers 2
 """
@@ -11,22 +12,22 @@ SEEDS = [1, 2]
 TASKS = {
     "Walker2d-v5": {"steps": 499_712},            # 122 iterations of 32 × 128
     "Hopper-v5": {"steps": 499_712, "skip": ["fa-opd-du30", "fa-opd-noclip"]},
-    "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-adboth", "fa-opd-noclip", "fa-opd-vclip"]},
+    "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-noclip", "fa-opd-vclip"]},
     # does the deployed (mean-action) student succeed where the sampled one does?
     "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth",
                                                                       "fa-opd-noclip", "fa-opd-vclip"]},
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py",
-    "fa-opd-offset": "faopd_ppo.py --no-absorbing --reward-offset 5",
+    "fa-opd-offset": "faopd_ppo.py --ad-states both --no-absorbing --reward-offset 5",
     # a weaker teacher (5× fewer minibatch steps per update): does the reward stay informative?
-    "fa-opd-du30": "faopd_ppo.py --disc-updates 30",
+    "fa-opd-du30": "faopd_ppo.py --ad-states both --disc-updates 30",
     # action distillation at DAgger's aggregate: the visited states and as many expert states
     "fa-opd-adboth": "faopd_ppo.py --ad-states both",
     # the logit unclipped (absorbing states keep its sign harmless), rewards scaled by the return's running std
-    "fa-opd-noclip": "faopd_ppo.py --logit-clip 0 --reward-norm",
+    "fa-opd-noclip": "faopd_ppo.py --ad-states both --logit-clip 0 --reward-norm",
     # the value loss clipped at ±0.2 (the earlier default): how well does the critic fit?
-    "fa-opd-vclip": "faopd_ppo.py --clip-vloss",
+    "fa-opd-vclip": "faopd_ppo.py --ad-states both --clip-vloss",
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
