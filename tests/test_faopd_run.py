@@ -151,3 +151,21 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     for name, values in series.items():
         if name != "default":
             assert values != series["default"], name
+
+
+def test_observation_statistics_freeze_after_their_fraction_of_the_budget(tmp_path, hopper_demo):
+    """--norm-obs-until f: the running statistics count the expert states and the visits of the first f of the
+    budget, none after."""
+    counts = {}
+    for until in ("1.0", "0.5"):
+        cwd = tmp_path / until
+        cwd.mkdir()
+        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                          "--total-timesteps", "512", "--eval-every", "0", "--eval-episodes", "1", "--save-model",
+                          "--norm-obs-until", until, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (run_dir,) = run_dirs(cwd)
+        state = torch.load(os.path.join(run_dir, "faopd_ppo.cleanrl_model"), weights_only=False)["agent"]
+        counts[until] = state["obs_rms.count"].item()
+    num_demo = len(np.load(hopper_demo)["observations"])
+    assert abs(counts["1.0"] - (num_demo + 512)) < 1e-3 and abs(counts["0.5"] - (num_demo + 256)) < 1e-3, counts
