@@ -231,19 +231,24 @@ def runs_table(records):
     reference = {r["task"]: np.median([q["sps_median"] for q in records
                                        if q["task"] == r["task"] and q["algorithm"] == REFERENCE_ALGORITHM])
                  for r in records if any(q["algorithm"] == REFERENCE_ALGORITHM for q in records)}
-    lines = ["| run | budget | final score | sampled policy | episode length | median SPS | SPS / plain PPO | wall-clock |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| run | budget | final score | sampled policy | episode length | best evaluation (step) | median SPS | "
+             "SPS / plain PPO | wall-clock |", "|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         sps = "–" if np.isnan(r["sps_median"]) else f"{r['sps_median']:.0f}"
         ratio = r["sps_median"] / reference[r["task"]] if r["task"] in reference else np.nan
         metric = metric_of(r["task"])
         sampled = fmt(r["sampled_" + metric], metric) if "sampled_" + metric in r else "–"
         length = f"{r['length_mean']:.0f}" if "length_mean" in r else "–"
+        curve = r.get("curve_metric") or []
+        best = max(curve, key=lambda point: point[1]) if curve else None
+        best = "–" if best is None else f"{fmt(best[1], metric)} ({best[0]:,})"
         lines.append(f"| {r['run_id']} | {budget_of([r])} | {fmt(final_score(r), metric)} | {sampled} | {length} | "
-                     f"{sps} | {'–' if np.isnan(ratio) else f'{ratio:.2f}'} | {r['wall_s'] / 60:.1f} min |")
+                     f"{best} | {sps} | {'–' if np.isnan(ratio) else f'{ratio:.2f}'} | {r['wall_s'] / 60:.1f} min |")
     return "\n".join(lines) + "\n\nFinal score: the deployed policy (the mean action; BC: its sampler). Sampled " \
                               "policy: the same final evaluation with actions sampled from the Gaussian. Episode " \
-                              "length: mean over the final evaluation's episodes (mean action). " \
+                              "length: mean over the final evaluation's episodes (mean action). Best evaluation: the highest of the " \
+                              "run's evaluations (every --eval-every steps and the final one), reported for the " \
+                              "curve's shape; the score is the final one. " \
                               "SPS: env steps per second of training (evaluation excluded), median over the " \
                               f"run; the ratio divides it by the median SPS of `{REFERENCE_ALGORITHM}` (the plain " \
                               "PPO of collect_experts.py) on the same task. Runs that shared the machine slow each " \

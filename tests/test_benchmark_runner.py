@@ -235,7 +235,7 @@ def test_report_on_synthetic_logs(tmp_path):
     assert report.iqm([1, 2, 3, 4, 100, -100, 2, 3]) == pytest.approx(np.mean([2, 2, 3, 3]))
     point, lo, hi = report.stratified_bootstrap_iqm({"a": np.array([0.2, 0.4, 0.6, 0.8])})
     assert lo <= point <= hi and 0.2 <= lo and hi <= 0.8
-    assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | – | – | – | 2.0 min |" in open(out / "runs.md").read()
+    assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | – | 800.0 (1,000) | – | – | 2.0 min |" in open(out / "runs.md").read()
     for name in ("curves_Hopper-v5.png", "curves_faopd_envs_FetchPick-v0.png"):
         assert os.path.getsize(out / name) > 10_000
     assert "Made by `python benchmark/run.py synthetic`" in text
@@ -261,6 +261,6 @@ def test_sps_ratio_against_the_plain_ppo():
                     length_mean=123.0),
                dict(common, run_id="bc", algorithm="fp", sps_median=float("nan"), gradient_steps=5)]
     table = report.runs_table(records)
-    assert "| ppo | 10 env steps | 1.0 | – | – | 2000 | 1.00 |" in table
-    assert "| faopd | 10 env steps | 1.0 | 0.5 | 123 | 1200 | 0.60 |" in table  # the sampled policy beside it
-    assert "| bc | 5 gradient steps | 1.0 | – | – | – | – |" in table
+    assert "| ppo | 10 env steps | 1.0 | – | – | – | 2000 | 1.00 |" in table
+    assert "| faopd | 10 env steps | 1.0 | 0.5 | 123 | – | 1200 | 0.60 |" in table  # the sampled policy beside it
+    assert "| bc | 5 gradient steps | 1.0 | – | – | – | – | – |" in table
