@@ -1,8 +1,9 @@
 """Pilots for the FA-OPD defaults of README "Terminations", "Action targets" and "Deviations", two seeds each
 at half the cpu budgets: `fa-opd`, the first new defaults (AD on the mean action at the visited states, the
 conditional sampler, absorbing states, no value clipping); `fa-opd-adboth`, AD at the visited and as many
-expert states (DAgger's aggregate); and, each against `fa-opd-adboth`, the earlier clip + offset treatment of
-terminations instead of absorbing states, a weaker teacher, the unclipped logit, value clipping.
+expert states (DAgger's aggregate); and, each against `fa-opd`, the earlier clip + offset treatment of
+terminations instead of absorbing states, a weaker teacher, the unclipped logit, value clipping, and the
+observation statistics frozen after half the budget (`-freeze`).
 
     python benchmark/run.py pilots_faopd --workers 2
 """
@@ -12,26 +13,28 @@ SEEDS = [1, 2]
 TASKS = {
     "Walker2d-v5": {"steps": 499_712},            # 122 iterations of 32 × 128
     "Hopper-v5": {"steps": 499_712, "skip": ["fa-opd-du30", "fa-opd-noclip"]},
-    "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-noclip", "fa-opd-vclip", "fa-opd-adboth-freeze"]},
+    "faopd_envs:Maze2d-v0": {"steps": 299_008, "skip": ["fa-opd-noclip", "fa-opd-vclip", "fa-opd-adboth-freeze",
+                                                         "fa-opd-freeze"]},
     # does the deployed (mean-action) student succeed where the sampled one does?
     "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth",
                                                                       "fa-opd-noclip", "fa-opd-vclip",
-                                                                      "fa-opd-adboth-freeze"]},
+                                                                      "fa-opd-adboth-freeze", "fa-opd-freeze"]},
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py --norm-obs-until 1.0",
-    "fa-opd-offset": "faopd_ppo.py --norm-obs-until 1.0 --ad-states both --no-absorbing --reward-offset 5",
+    "fa-opd-offset": "faopd_ppo.py --norm-obs-until 1.0 --no-absorbing --reward-offset 5",
     # a weaker teacher (5× fewer minibatch steps per update): does the reward stay informative?
-    "fa-opd-du30": "faopd_ppo.py --norm-obs-until 1.0 --ad-states both --disc-updates 30",
+    "fa-opd-du30": "faopd_ppo.py --norm-obs-until 1.0 --disc-updates 30",
     # action distillation at DAgger's aggregate: the visited states and as many expert states
     "fa-opd-adboth": "faopd_ppo.py --norm-obs-until 1.0 --ad-states both",
     # the logit unclipped (absorbing states keep its sign harmless), rewards scaled by the return's running std
-    "fa-opd-noclip": "faopd_ppo.py --norm-obs-until 1.0 --ad-states both --logit-clip 0 --reward-norm",
+    "fa-opd-noclip": "faopd_ppo.py --norm-obs-until 1.0 --logit-clip 0 --reward-norm",
     # the value loss clipped at ±0.2 (the earlier default): how well does the critic fit?
-    "fa-opd-vclip": "faopd_ppo.py --norm-obs-until 1.0 --ad-states both --clip-vloss",
+    "fa-opd-vclip": "faopd_ppo.py --norm-obs-until 1.0 --clip-vloss",
     # the observation statistics frozen after half the budget (the runs above were made before this flag
     # existed, by code that updated them to the end: `--norm-obs-until 1.0`)
     "fa-opd-adboth-freeze": "faopd_ppo.py --ad-states both --norm-obs-until 0.5",
+    "fa-opd-freeze": "faopd_ppo.py --norm-obs-until 0.5",
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
