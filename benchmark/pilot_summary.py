@@ -14,6 +14,8 @@ from collections import defaultdict
 import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(REPO, "benchmark"))
+from report import metric_of  # noqa: E402
 
 
 def main(study):
@@ -24,7 +26,7 @@ def main(study):
     for run_id in sorted(os.listdir(root)):
         task, variant, seed = run_id.rsplit("__", 2)
         final = json.load(open(os.path.join(root, run_id, "final.json")))
-        metric = "success_rate" if final.get("success_rate", 0) > 0 or "faopd_envs" in task else "return_mean"
+        metric = metric_of(task)
         rows = list(csv.DictReader(open(os.path.join(root, run_id, "eval.csv"))))
         budget = int(rows[-1]["global_step"])
         late = [float(r[metric]) for r in rows if int(r["global_step"]) >= budget / 2]
@@ -32,7 +34,7 @@ def main(study):
     print("| task | variant | final, per seed | final, mean | second-half mean, per seed | second-half mean |")
     print("|---|---|---|---|---|---|")
     for (task, variant), runs in sorted(groups.items()):
-        fmt = (lambda v: f"{v:.3f}") if "faopd_envs" in task else (lambda v: f"{v:.0f}")
+        fmt = (lambda v: f"{v:.3f}") if metric_of(task) == "success_rate" else (lambda v: f"{v:.0f}")
         print(f"| {task} | {variant} | {', '.join(fmt(r[1]) for r in runs)} | {fmt(np.mean([r[1] for r in runs]))} | "
               f"{', '.join(fmt(r[2]) for r in runs)} | {fmt(np.mean([r[2] for r in runs]))} |")
 
