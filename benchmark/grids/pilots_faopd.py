@@ -18,11 +18,14 @@ TASKS = {
     # does the deployed (mean-action) student succeed where the sampled one does?
     "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth",
                                                                       "fa-opd-noclip", "fa-opd-vclip",
-                                                                      "fa-opd-adboth-freeze", "fa-opd-freeze"]},
+                                                                      "fa-opd-adboth-freeze", "fa-opd-freeze",
+                                                                      "fa-opd-absoffset"]},
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py --norm-obs-until 1.0",
     "fa-opd-offset": "faopd_ppo.py --norm-obs-until 1.0 --no-absorbing --reward-offset 5",
+    # absorbing states with the offset: the same returns up to a constant, values near 0 for a falling robot
+    "fa-opd-absoffset": "faopd_ppo.py --norm-obs-until 1.0 --reward-offset 5",
     # a weaker teacher (5× fewer minibatch steps per update): does the reward stay informative?
     "fa-opd-du30": "faopd_ppo.py --norm-obs-until 1.0 --disc-updates 30",
     # action distillation at DAgger's aggregate: the visited states and as many expert states
