@@ -1,6 +1,7 @@
 """Diffusion behaviour cloning: the DP (Diffusion Policy) baseline of FA-OPD.
 
-Paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher" (FA-OPD), baseline appendix; DDPM (Ho et al. 2020) with ε-prediction,
+Paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher" (FA-OPD),
+baseline appendix; DDPM (Ho et al. 2020) with ε-prediction,
 conditioned on the normalised state, cloned from the demonstrations without environment interaction.
 Training: a_k = sqrt(ᾱ_k)·a + sqrt(1 − ᾱ_k)·ε, loss ‖ε − ε_θ(a_k, k | s)‖². Acting: ancestral DDPM sampling
 over all T steps, or DDIM (η = 0) over `--num-inference-steps` < T evenly spaced steps.
@@ -356,7 +357,8 @@ if __name__ == "__main__":
             with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
                 returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
             summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
-                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+                            f"{prefix}success_rate": float(successes.mean()),
+                            f"{prefix}length_mean": float(lengths.mean())})
         summary["episodes"] = len(returns)
         for key, tag in eval_columns.items():
             if tag and key in summary:

@@ -1,6 +1,7 @@
 """Flow-matching behaviour cloning: the FP (Flow Matching Policy) baseline of FA-OPD.
 
-Paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher" (FA-OPD), Sec. 3.1 (flow matching as a policy class) and the baseline
+Paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher" (FA-OPD),
+Sec. 3.1 (flow matching as a policy class) and the baseline
 appendix. A conditional flow-matching policy a | s is cloned from the demonstrations and never interacts with
 the environment during training: straight (OT) path a_t = (1 − t)·a0 + t·a, a0 ~ N(0, σ²I), velocity MLP
 v(a_t, t | s_norm) regressed onto a − a0 (the FM loss of Sec. 3.1); acting integrates the ODE with K Euler
@@ -323,7 +324,8 @@ if __name__ == "__main__":
             with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
                 returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
             summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
-                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+                            f"{prefix}success_rate": float(successes.mean()),
+                            f"{prefix}length_mean": float(lengths.mean())})
         summary["episodes"] = len(returns)
         for key, tag in eval_columns.items():
             if tag and key in summary:

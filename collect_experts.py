@@ -873,7 +873,8 @@ def train_ppo(args, envs, run_name, expert_path):
             with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
                 returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
             summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
-                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+                            f"{prefix}success_rate": float(successes.mean()),
+                            f"{prefix}length_mean": float(lengths.mean())})
         summary["episodes"] = len(returns)
         for key, tag in eval_columns.items():
             if tag and key in summary:

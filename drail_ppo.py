@@ -1,7 +1,8 @@
 """DRAIL with PPO: a diffusion-model discriminator for adversarial imitation.
 
 Paper: DRAIL, "Diffusion-Reward Adversarial Imitation Learning" (Lai et al. 2024); FA-OPD's strongest
-baseline ("Adversarial Dual On-Policy Distillation from Expressive Teacher"). A class-conditional DDPM ε-network over the joint x = (s_norm, a),
+baseline ("Adversarial Dual On-Policy Distillation from Expressive Teacher"). A class-conditional DDPM
+ε-network over the joint x = (s_norm, a),
 c ∈ {1 expert, 0 agent}; its single-step denoising losses L⁺ = L(x | 1), L⁻ = L(x | 0) give
 D = sigmoid(L⁻ − L⁺), trained with BCE; PPO maximises the logit reward L⁻ − L⁺ (here averaged over 4 (k, ε)
 draws, clipped to ±2 and offset by 2 so that dying is never paid: README). Everything else is
@@ -158,9 +159,11 @@ class Args:
     logit_clip: float = 2.0
     """clip the reward logit L⁻ − L⁺ to ±logit_clip before the offset (0: none); 2, not the GAIL family's 5,
     because DRAIL's logits, a difference of mean denoising errors, are mostly within ±2 (README)"""
-    reward_offset: float = 0.0
-    """constant added to every reward. With --absorbing it changes no policy's ranking; without, `--reward-offset
-    2` pays what dying pays to a clearly non-expert pair (README 'Terminations')"""
+    reward_offset: float = 2.0
+    """constant added to every reward With --absorbing it changes no policy's ranking (every
+    return shifts by offset/(1 − γ)) but sets where the values sit: equal to --logit-clip, a clearly non-expert
+    pair and a failure's absorbing state earn 0, so the values start near the critic's initial 0 (README
+    'Terminations'); without --absorbing it pays dying what a clearly non-expert pair earns"""
     absorbing: bool = True
     """absorbing states (DAC, Kostrikov et al. 2019): a termination leads to an absorbing state that the
     discriminator scores like any pair, and the return collects its reward r_abs/(1 − γ) (README 'Terminations')"""
@@ -536,7 +539,8 @@ if __name__ == "__main__":
             with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
                 returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
             summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
-                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+                            f"{prefix}success_rate": float(successes.mean()),
+                            f"{prefix}length_mean": float(lengths.mean())})
         summary["episodes"] = len(returns)
         for key, tag in eval_columns.items():
             if tag and key in summary:
@@ -663,7 +667,8 @@ if __name__ == "__main__":
 
             # --- diffusion discriminator: update, then the rollout's reward ---------------------------
             disc_start = time.time()
-            x_agent = discriminator_input(agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim))
+            x_agent = discriminator_input(agent.normalize(raw_obs.reshape(-1, obs_dim)),
+                                          env_actions.reshape(-1, act_dim))
             num_agent_terminations = int(terms.sum()) if args.absorbing else 0
             if (iteration - 1) % args.reward_update_freq == 0:
                 # Expert states go through the student's normaliser, without updating it; each termination,

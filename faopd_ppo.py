@@ -173,10 +173,11 @@ class Args:
     """`mean` over the joint dimensions (reference; the paper's reported Dist ranges) or `sum` (paper's ‖·‖²)"""
     logit_clip: float = 5.0
     """clip the reward logit to ±logit_clip before the offset (0: no clip)"""
-    reward_offset: float = 0.0
+    reward_offset: float = 5.0
     """constant added to every reward (paper: 0; reference: +20 on Hopper/Walker2d). With --absorbing it changes
-    no policy's ranking; without, `--reward-offset 5` pays what dying pays to a clearly non-expert pair (README
-    'Terminations')"""
+    no policy's ranking (every return shifts by offset/(1 − γ)) but sets where the values sit: equal to
+    --logit-clip, a clearly non-expert pair and a failure's absorbing state earn 0, so the values start near the
+    critic's initial 0 (README 'Terminations'); without --absorbing it pays dying what a non-expert pair earns"""
     absorbing: bool = True
     """absorbing states (DAC): a termination leads to an absorbing state that the teacher scores like any pair
     (expert terminations are its expert absorbing pairs), and the return collects its reward r_abs/(1 − γ);
@@ -584,7 +585,8 @@ def teacher_loss(teacher, x_expert, x_agent, args, state_dim):
 def check_args(args):
     choices = {"teacher_arch": ("mlp", "resnet"), "dist_reduction": ("mean", "sum"),
                "ad_sampler": ("conditional", "inpaint"),
-               "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"), "ad_states": ("student", "both", "teacher"),
+               "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"),
+               "ad_states": ("student", "both", "teacher"),
                "teacher_dtype": ("auto", "float32", "bfloat16")}
     for name, allowed in choices.items():
         if getattr(args, name) not in allowed:
@@ -673,7 +675,8 @@ if __name__ == "__main__":
             with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
                 returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
             summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
-                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+                            f"{prefix}success_rate": float(successes.mean()),
+                            f"{prefix}length_mean": float(lengths.mean())})
         summary["episodes"] = len(returns)
         for key, tag in eval_columns.items():
             if tag and key in summary:
@@ -756,7 +759,8 @@ if __name__ == "__main__":
             states, targets = b_obs[mb_inds], ad_targets[mb_inds]
             if args.ad_states == "both":
                 pick = torch.randint(len(expert_ad_states), (len(mb_inds),))
-                states, targets = torch.cat([states, expert_ad_states[pick]]), torch.cat([targets, expert_ad_targets[pick]])
+                states = torch.cat([states, expert_ad_states[pick]])
+                targets = torch.cat([targets, expert_ad_targets[pick]])
         else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
             with teacher_autocast(args):
                 joint = generate(teacher, args.ad_teacher_steps, args.noise_scale,
@@ -883,7 +887,8 @@ if __name__ == "__main__":
                 ad_states = x_agent[:, :state_dim]
                 if args.ad_states == "both":
                     pick = torch.randperm(len(expert_obs))[:args.batch_size]
-                    expert_ad_states = teacher_input(agent.normalize(expert_obs[pick]), expert_actions[pick])[:, :state_dim]
+                    expert_ad_states = teacher_input(agent.normalize(expert_obs[pick]),
+                                                     expert_actions[pick])[:, :state_dim]
                     ad_states = torch.cat([ad_states, expert_ad_states])
                 with teacher_autocast(args):
                     ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=ad_states, x_dim=x_dim,

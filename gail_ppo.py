@@ -1,7 +1,8 @@
 """Adversarial imitation baselines with PPO: GAIL, VAIL, WAIL and AIRL, one flag apart.
 
 Papers: GAIL (Ho & Ermon 2016), VAIL (Peng et al. 2019), WAIL (Xiao et al. 2019; WGAN-GP critic), AIRL
-(Fu et al. 2018); FA-OPD's baselines ("Adversarial Dual On-Policy Distillation from Expressive Teacher", "Baseline Details"). The discriminator sees
+(Fu et al. 2018); FA-OPD's baselines ("Adversarial Dual On-Policy Distillation from Expressive Teacher",
+"Baseline Details"). The discriminator sees
 (s_norm, a) through the student's observation normaliser, exactly as faopd_ppo.py's teacher does; everything
 else (PPO, rollout, evaluation, logging, checkpoints) is faopd_ppo.py's code word for word, so that
 `diff faopd_ppo.py gail_ppo.py` shows only the discriminator and its reward.
@@ -154,9 +155,11 @@ class Args:
     """start the running observation statistics from the expert states (as faopd_ppo.py)"""
     logit_clip: float = 5.0
     """clip the reward logit (GAIL/VAIL/AIRL) or critic value (WAIL) to ±logit_clip before the offset (0: none)"""
-    reward_offset: float = 0.0
-    """constant added to every reward. With --absorbing it changes no policy's ranking; without, `--reward-offset
-    5` pays what dying pays to a clearly non-expert pair (README 'Terminations')"""
+    reward_offset: float = 5.0
+    """constant added to every reward With --absorbing it changes no policy's ranking (every
+    return shifts by offset/(1 − γ)) but sets where the values sit: equal to --logit-clip, a clearly non-expert
+    pair and a failure's absorbing state earn 0, so the values start near the critic's initial 0 (README
+    'Terminations'); without --absorbing it pays dying what a clearly non-expert pair earns"""
     absorbing: bool = True
     """absorbing states (DAC, Kostrikov et al. 2019): a termination leads to an absorbing state that the
     discriminator scores like any pair, and the return collects its reward r_abs/(1 − γ) (README 'Terminations')"""
@@ -569,7 +572,8 @@ if __name__ == "__main__":
             with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
                 returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
             summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
-                            f"{prefix}success_rate": float(successes.mean()), f"{prefix}length_mean": float(lengths.mean())})
+                            f"{prefix}success_rate": float(successes.mean()),
+                            f"{prefix}length_mean": float(lengths.mean())})
         summary["episodes"] = len(returns)
         for key, tag in eval_columns.items():
             if tag and key in summary:

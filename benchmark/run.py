@@ -197,7 +197,8 @@ def run_ray(runs, address, repo, workdir):
         ray.init(address=address, log_to_driver=False)
     except ray.exceptions.AuthenticationError:
         raise SystemExit(f"error: connecting to the Ray cluster at --ray-address {address} needs its authentication "
-                         "token (Ray >= 2.61 asks for one by default) and this machine has none: run `ray get-auth-token` on its head node and save the token "
+                         "token (Ray >= 2.61 asks for one by default) and this machine has none: run "
+                         "`ray get-auth-token` on its head node and save the token "
                          "to ~/.ray/auth_token here (or point RAY_AUTH_TOKEN_PATH at a file holding it)")
     except Exception as e:  # ConnectionError, or a RuntimeError after GCS time-outs: all mean "no cluster there"
         reason = (str(e).strip().splitlines() or [type(e).__name__])[0]

@@ -10,10 +10,10 @@ import pytest
 
 from conftest import ROOT, TINY, run_dirs, run_script
 
-CASES = {  # script: flags that keep its teacher/discriminator cheap
-    "faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5"],
-    "gail_ppo.py": ["--variant", "gail", "--disc-epochs", "20"],
-    "drail_ppo.py": ["--disc-epochs", "20", "--num-samples", "4", "--disc-lr", "1e-3"],
+CASES = {  # script: flags that keep its teacher/discriminator cheap; no offset, so r_abs is the clipped logit
+    "faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--reward-offset", "0"],
+    "gail_ppo.py": ["--variant", "gail", "--disc-epochs", "20", "--reward-offset", "0"],
+    "drail_ppo.py": ["--disc-epochs", "20", "--num-samples", "4", "--disc-lr", "1e-3", "--reward-offset", "0"],
 }
 
 

@@ -22,22 +22,23 @@ TASKS = {
                                                                       "fa-opd-absoffset"]},
 }
 ALGORITHMS = {
-    "fa-opd": "faopd_ppo.py --norm-obs-until 1.0",
+    "fa-opd": "faopd_ppo.py --norm-obs-until 1.0 --reward-offset 0",
     "fa-opd-offset": "faopd_ppo.py --norm-obs-until 1.0 --no-absorbing --reward-offset 5",
     # absorbing states with the offset: the same returns up to a constant, values near 0 for a falling robot
     "fa-opd-absoffset": "faopd_ppo.py --norm-obs-until 1.0 --reward-offset 5",
     # a weaker teacher (5× fewer minibatch steps per update): does the reward stay informative?
-    "fa-opd-du30": "faopd_ppo.py --norm-obs-until 1.0 --disc-updates 30",
+    "fa-opd-du30": "faopd_ppo.py --norm-obs-until 1.0 --disc-updates 30 --reward-offset 0",
     # action distillation at DAgger's aggregate: the visited states and as many expert states
-    "fa-opd-adboth": "faopd_ppo.py --norm-obs-until 1.0 --ad-states both",
+    "fa-opd-adboth": "faopd_ppo.py --norm-obs-until 1.0 --ad-states both --reward-offset 0",
     # the logit unclipped (absorbing states keep its sign harmless), rewards scaled by the return's running std
-    "fa-opd-noclip": "faopd_ppo.py --norm-obs-until 1.0 --logit-clip 0 --reward-norm",
+    "fa-opd-noclip": "faopd_ppo.py --norm-obs-until 1.0 --logit-clip 0 --reward-norm --reward-offset 0",
     # the value loss clipped at ±0.2 (the earlier default): how well does the critic fit?
-    "fa-opd-vclip": "faopd_ppo.py --norm-obs-until 1.0 --clip-vloss",
-    # the observation statistics frozen after half the budget (the runs above were made before this flag
-    # existed, by code that updated them to the end: `--norm-obs-until 1.0`)
-    "fa-opd-adboth-freeze": "faopd_ppo.py --ad-states both --norm-obs-until 0.5",
-    "fa-opd-freeze": "faopd_ppo.py --norm-obs-until 0.5",
+    "fa-opd-vclip": "faopd_ppo.py --norm-obs-until 1.0 --clip-vloss --reward-offset 0",
+    # the observation statistics frozen after half the budget. The runs above were made before this flag
+    # existed, by code that updated them to the end (`--norm-obs-until 1.0`), and all but `-offset` and
+    # `-absoffset` before the offset's default became 5 (`--reward-offset 0`): the flags say what ran.
+    "fa-opd-adboth-freeze": "faopd_ppo.py --ad-states both --norm-obs-until 0.5 --reward-offset 0",
+    "fa-opd-freeze": "faopd_ppo.py --norm-obs-until 0.5 --reward-offset 0",
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
