@@ -167,10 +167,10 @@ class Args:
     """width of the student's actor and critic (2 tanh layers; reference: 256)"""
     norm_obs: bool = True
     """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
-    norm_obs_until: float = 0.5
-    """update the running observation statistics during this fraction of the budget, then freeze them: late in
-    a run the weights, whose learning rate anneals to 0, no longer follow statistics that still move, and a
-    deterministic gait breaks under a shift of 0.1 std (README 'Deviations'); 1.0: update to the end"""
+    norm_obs_until: float = 1.0
+    """update the running observation statistics during this fraction of the budget only, then freeze them
+    (late in a run the weights, whose learning rate anneals to 0, no longer follow statistics that still move:
+    README 'Late collapses'); 1.0: to the end"""
     timeout_terminal: bool = False
     """treat time-limit truncations as terminal, without bootstrapping (the reference on locomotion; biased)"""
     # <<< shared: args-ppo
@@ -645,7 +645,7 @@ PLANNERS = {"maze-planner": lambda args: maze_planner, "fetch-script": lambda ar
 # Each task's recipe: the defaults `python collect_experts.py --env-id <id>` starts from (any flag overrides
 # them). They make the shipped experts and datasets; times measured on this 2-core machine (README "Tasks").
 LOCOMOTION = dict(algo="ppo", eval_every=100_000, num_demo_episodes=30, demo_min_length=1000,
-                  clip_vloss=True, norm_obs_until=1.0)  # the shipped experts' settings, the old defaults
+                  clip_vloss=True)  # the shipped experts were trained with value clipping, the old default
 RECIPES = {
     "Hopper-v5": dict(LOCOMOTION, total_timesteps=3_000_000, demo_sizes="1"),
     "Walker2d-v5": dict(LOCOMOTION, total_timesteps=2_000_000,

@@ -117,10 +117,10 @@ class Args:
     """width of the student's actor and critic (2 tanh layers; reference: 256)"""
     norm_obs: bool = True
     """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
-    norm_obs_until: float = 0.5
-    """update the running observation statistics during this fraction of the budget, then freeze them: late in
-    a run the weights, whose learning rate anneals to 0, no longer follow statistics that still move, and a
-    deterministic gait breaks under a shift of 0.1 std (README 'Deviations'); 1.0: update to the end"""
+    norm_obs_until: float = 1.0
+    """update the running observation statistics during this fraction of the budget only, then freeze them
+    (late in a run the weights, whose learning rate anneals to 0, no longer follow statistics that still move:
+    README 'Late collapses'); 1.0: to the end"""
     timeout_terminal: bool = False
     """treat time-limit truncations as terminal, without bootstrapping (the reference on locomotion; biased)"""
     # <<< shared: args-ppo
