@@ -160,7 +160,7 @@ class Args:
     """clip the reward logit L⁻ − L⁺ to ±logit_clip before the offset (0: none); 2, not the GAIL family's 5,
     because DRAIL's logits, a difference of mean denoising errors, are mostly within ±2 (README)"""
     reward_offset: float = 2.0
-    """constant added to every reward With --absorbing it changes no policy's ranking (every
+    """constant added to every reward. With --absorbing it changes no policy's ranking (every
     return shifts by offset/(1 − γ)) but sets where the values sit: equal to --logit-clip, a clearly non-expert
     pair and a failure's absorbing state earn 0, so the values start near the critic's initial 0 (README
     'Terminations'); without --absorbing it pays dying what a clearly non-expert pair earns"""
@@ -694,19 +694,22 @@ if __name__ == "__main__":
             # is after its update.
             with torch.no_grad():
                 logit = drail_logit(disc, torch.cat([x_agent, absorbing_pair]), args.num_samples)
+            # >>> shared: learned-reward
+            # `logit`: the rollout's pairs, then the absorbing pair (last row).
             learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
             learned_reward = learned_reward + args.reward_offset
             learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
+            clip_binds = (logit[:-1].abs() >= args.logit_clip).float().mean().item() if args.logit_clip > 0 else 0.0
             writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
             writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
-            writer.add_scalar("teacher/logit_clip_fraction", (logit[:-1].abs() >= args.logit_clip).float().mean().item()
-                              if args.logit_clip > 0 else 0.0, global_step)
+            writer.add_scalar("teacher/logit_clip_fraction", clip_binds, global_step)
             rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
             if args.absorbing:
                 # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
                 # beyond the terminal step's own reward (DAC).
                 writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
                 rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
+            # <<< shared: learned-reward
             # >>> shared: reward-scaling
             if args.reward_norm:
                 for step in range(args.num_steps):

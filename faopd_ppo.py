@@ -543,17 +543,18 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
         x, c, ones = x0.clone(), torch.ones(n), torch.ones(n)
         s = states[i:i + n] if states is not None else None
         k = s.shape[1] if s is not None else 0
-        if s is not None and sampler == "conditional":
+        conditional = s is not None and sampler == "conditional"
+        if conditional:
             x[:, :k] = s
         for step in range(num_steps):
             t = torch.full((n,), step / num_steps)
-            if s is not None and sampler == "conditional":
-                x[:, k:] = x[:, k:] + teacher(x, t, c, t_state=ones)[:, k:] / num_steps
-                continue
-            x = x + teacher(x, t, c) / num_steps
-            if s is not None:
-                t_next = (step + 1) / num_steps
-                x[:, :k] = (1 - t_next) * x0[:, :k] + t_next * s
+            if conditional:
+                x[:, k:] += teacher(x, t, c, t_state=ones)[:, k:] / num_steps
+            else:
+                x = x + teacher(x, t, c) / num_steps
+                if s is not None:  # inpainting: the state part back on its path
+                    t_next = (step + 1) / num_steps
+                    x[:, :k] = (1 - t_next) * x0[:, :k] + t_next * s
         out.append(x)
     return torch.cat(out)
 
@@ -856,21 +857,24 @@ if __name__ == "__main__":
             # after its update.
             dist0, dist1 = estimate_dist_chunked(teacher, torch.cat([x_agent, absorbing_pair]), args)
             logit = discriminator_logit(dist0, dist1, args.temperature)
+            writer.add_scalar("teacher/Dist0", dist0[:-1].mean().item(), global_step)
+            writer.add_scalar("teacher/Dist1", dist1[:-1].mean().item(), global_step)
+            # >>> shared: learned-reward
+            # `logit`: the rollout's pairs, then the absorbing pair (last row).
             learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
             learned_reward = learned_reward + args.reward_offset
             learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
-            writer.add_scalar("teacher/Dist0", dist0[:-1].mean().item(), global_step)
-            writer.add_scalar("teacher/Dist1", dist1[:-1].mean().item(), global_step)
+            clip_binds = (logit[:-1].abs() >= args.logit_clip).float().mean().item() if args.logit_clip > 0 else 0.0
             writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
             writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
-            writer.add_scalar("teacher/logit_clip_fraction", (logit[:-1].abs() >= args.logit_clip).float().mean().item()
-                              if args.logit_clip > 0 else 0.0, global_step)
+            writer.add_scalar("teacher/logit_clip_fraction", clip_binds, global_step)
             rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
             if args.absorbing:
                 # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
                 # beyond the terminal step's own reward (DAC).
                 writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
                 rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
+            # <<< shared: learned-reward
             # >>> shared: reward-scaling
             if args.reward_norm:
                 for step in range(args.num_steps):
@@ -887,15 +891,14 @@ if __name__ == "__main__":
                 ad_states = x_agent[:, :state_dim]
                 if args.ad_states == "both":
                     pick = torch.randperm(len(expert_obs))[:args.batch_size]
-                    expert_ad_states = teacher_input(agent.normalize(expert_obs[pick]),
-                                                     expert_actions[pick])[:, :state_dim]
-                    ad_states = torch.cat([ad_states, expert_ad_states])
+                    expert_ad_states = agent.normalize(expert_obs[pick])  # as the student sees them
+                    expert_teacher_states = teacher_input(expert_ad_states, expert_actions[pick])[:, :state_dim]
+                    ad_states = torch.cat([ad_states, expert_teacher_states])
                 with teacher_autocast(args):
                     ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=ad_states, x_dim=x_dim,
                                           chunk_size=args.chunk_size, sampler=args.ad_sampler)[:, state_dim:].float()
                 if args.ad_states == "both":
                     ad_targets, expert_ad_targets = ad_targets[:args.batch_size], ad_targets[args.batch_size:]
-                    expert_ad_states = expert_ad_states[:, :obs_dim]
             writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
 
             # >>> shared: gae

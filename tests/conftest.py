@@ -44,6 +44,15 @@ def run_dirs(cwd):
     return sorted(os.path.join(cwd, "runs", d) for d in os.listdir(os.path.join(cwd, "runs")))
 
 
+def scalar_series(run_dir, tag):
+    """The values a run logged to tensorboard under `tag`, in order ([] if it logged none)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(run_dir)
+    acc.Reload()
+    return [e.value for e in acc.Scalars(tag)] if tag in acc.Tags()["scalars"] else []
+
+
 def last_line(text):
     lines = [l for l in text.strip().splitlines() if l.strip()]
     return lines[-1] if lines else ""

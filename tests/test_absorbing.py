@@ -8,23 +8,13 @@ import os
 
 import pytest
 
-from conftest import ROOT, TINY, run_dirs, run_script
+from conftest import ROOT, TINY, run_dirs, run_script, scalar_series
 
 CASES = {  # script: flags that keep its teacher/discriminator cheap; no offset, so r_abs is the clipped logit
     "faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--reward-offset", "0"],
     "gail_ppo.py": ["--variant", "gail", "--disc-epochs", "20", "--reward-offset", "0"],
     "drail_ppo.py": ["--disc-epochs", "20", "--num-samples", "4", "--disc-lr", "1e-3", "--reward-offset", "0"],
 }
-
-
-def last_scalar(run_dir, tag):
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    acc = EventAccumulator(run_dir)
-    acc.Reload()
-    if tag not in acc.Tags()["scalars"]:
-        return None
-    return acc.Scalars(tag)[-1].value
 
 
 @pytest.mark.parametrize("script", sorted(CASES))
@@ -36,8 +26,8 @@ def test_absorbing_pair_scores_on_the_side_that_terminates(tmp_path, script, env
                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
-    r_abs = last_scalar(run_dir, "teacher/reward_absorbing")
-    assert r_abs is not None and sign * r_abs > 0, r_abs
+    r_abs = scalar_series(run_dir, "teacher/reward_absorbing")
+    assert r_abs and sign * r_abs[-1] > 0, r_abs
 
 
 def test_no_absorbing_reward_without_the_flag(tmp_path):
@@ -46,5 +36,5 @@ def test_no_absorbing_reward_without_the_flag(tmp_path):
                       "--no-absorbing", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
-    assert last_scalar(run_dir, "teacher/reward_absorbing") is None
-    assert last_scalar(run_dir, "teacher/reward_mean") is not None
+    assert not scalar_series(run_dir, "teacher/reward_absorbing")
+    assert scalar_series(run_dir, "teacher/reward_mean")

@@ -7,7 +7,7 @@ import os
 import numpy as np
 import torch
 
-from conftest import TINY, last_line, run_dirs, run_script, write_random_demos
+from conftest import TINY, last_line, run_dirs, run_script, scalar_series, write_random_demos
 
 FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5"]
 
@@ -124,14 +124,6 @@ def test_unknown_env_id(tmp_path):
     assert msg.startswith("error: cannot make env 'Hoper-v5'") and "module:EnvId" in msg
 
 
-def ad_loss_series(run_dir):
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    acc = EventAccumulator(run_dir)
-    acc.Reload()
-    return [round(e.value, 6) for e in acc.Scalars("losses/action_distillation")]
-
-
 def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     """Each AD variant flag changes what the student is distilled on (same seed, same budget): the AD loss of
     every variant is finite and differs from the default's."""
@@ -146,7 +138,7 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
         proc = run_script("faopd_ppo.py", *common, *flags, cwd=cwd)
         assert proc.returncode == 0, (name, proc.stderr)
         (run_dir,) = run_dirs(cwd)
-        series[name] = ad_loss_series(run_dir)
+        series[name] = [round(v, 6) for v in scalar_series(run_dir, "losses/action_distillation")]
         assert series[name] and np.isfinite(series[name]).all(), name
     for name, values in series.items():
         if name != "default":
