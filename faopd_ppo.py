@@ -186,6 +186,8 @@ class Args:
     """divide rewards by the running std of the discounted return (paper: False; reference: True)"""
     reward_clip: float = 0.0
     """clip |reward| to this value after offset/normalisation (0: no clip)"""
+    init_logstd: float = 0.0
+    """the student's initial log σ (paper: 0, σ = 1); pilot flag, README 'Deviations'"""
     beta: float = 2.0
     """β: weight of the action-distillation MSE (paper: 2)"""
     ad_action: str = "mean"
@@ -690,6 +692,7 @@ if __name__ == "__main__":
     # <<< shared: logging
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
+    agent.actor_logstd.data.fill_(args.init_logstd)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     teacher = Teacher(x_dim, args)
     teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)

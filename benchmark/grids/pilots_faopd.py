@@ -39,6 +39,13 @@ ALGORITHMS = {
     # `-absoffset` before the offset's default became 5 (`--reward-offset 0`): the flags say what ran.
     "fa-opd-adboth-freeze": "faopd_ppo.py --ad-states both --norm-obs-until 0.5 --reward-offset 0",
     "fa-opd-freeze": "faopd_ppo.py --norm-obs-until 0.5 --reward-offset 0",
+    # round 2, from the current defaults (absorbing states with offset 5, statistics updated to the end):
+    # a smaller initial σ (0.37), so that the visited states are nearer the deployed mean policy's
+    "fa-opd-sigma37": "faopd_ppo.py --init-logstd -1",
+    # DAgger's aggregate with the offset
+    "fa-opd-adboth5": "faopd_ppo.py --ad-states both",
+    # a weaker teacher with the offset
+    "fa-opd-du30-5": "faopd_ppo.py --disc-updates 30",
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
