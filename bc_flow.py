@@ -12,6 +12,8 @@ steps from noise (or from a0 = 0 with --deterministic). Evaluation uses the envi
     python bc_flow.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/bc_flow.cleanrl_model
 """
 
+import fcntl
+import hashlib
 import json
 import os
 import random
@@ -200,6 +202,58 @@ def action_latencies(act, raw_obs, batch):
     return out
 # <<< shared: latency
 
+
+# >>> shared: resume
+# Flags that may differ on --resume (where the output goes, how long to run); every other one must match.
+RESUME_MAY_CHANGE = {"resume", "track", "wandb_project_name", "wandb_entity", "num_threads", "cuda", "save_model",
+                     "capture_video", "total_timesteps", "num_gradient_steps", "num_iterations"}
+
+
+def state_digest(obj, digest=None):
+    """sha256 of a checkpoint's contents, tensors and arrays by their bytes: a corrupted file is refused."""
+    digest = hashlib.sha256() if digest is None else digest
+    if isinstance(obj, torch.Tensor):
+        obj = obj.detach().cpu().contiguous().reshape(-1)
+        digest.update(f"{obj.dtype}{obj.numel()}".encode())
+        digest.update(obj.view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, np.ndarray):
+        digest.update(f"{obj.dtype}{obj.shape}".encode() + obj.tobytes())
+    elif isinstance(obj, dict):
+        for key in sorted(obj, key=str):
+            digest.update(repr(key).encode())
+            state_digest(obj[key], digest)
+    elif isinstance(obj, (list, tuple)):
+        digest.update(f"{type(obj).__name__}{len(obj)}".encode())
+        for item in obj:
+            state_digest(item, digest)
+    else:
+        digest.update(repr(obj).encode())
+    return digest
+
+
+def load_checkpoint(path, args):
+    """The state a --resume checkpoint holds; a one-line exit if it is missing or corrupted, or was written by
+    another script or with other flags."""
+    if not os.path.isfile(path):
+        sys.exit(f"error: --resume {path!r} is not a file; pass the checkpoint.pt of an interrupted run")
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+        expected = state.pop("sha256")
+    except Exception as e:  # not a torch file, or not one of our checkpoints
+        sys.exit(f"error: --resume {path!r} is not a checkpoint of this code ({type(e).__name__}); pass the "
+                 "checkpoint.pt of an interrupted run")
+    if state_digest(state).hexdigest() != expected:
+        sys.exit(f"error: --resume {path!r} is corrupted (its checksum does not match); start the run afresh")
+    script = os.path.basename(__file__)
+    if state.get("script") != script:
+        sys.exit(f"error: --resume {path!r} was written by {state.get('script')}, not {script}; resume it with that")
+    for key, value in vars(args).items():
+        if key not in RESUME_MAY_CHANGE and key in state["args"] and state["args"][key] != value:
+            sys.exit(f"error: --resume {path!r} was made with --{key.replace('_', '-')} {state['args'][key]!r}, "
+                     f"not {value!r}; resume with the flags the run was started with")
+    return state
+# <<< shared: resume
+
 def time_embedding(t, dim):
     """Sinusoidal features of the flow time t ∈ [0, 1]."""
     freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2))
@@ -293,10 +347,17 @@ if __name__ == "__main__":
     # <<< shared: bc-setup
     agent = FlowPolicy(obs_dim, act_dim, args)
     # >>> shared: logging
-    resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
-    if resume_state:
-        run_name = resume_state["run_name"]
-    run_dir = os.path.join("runs", run_name)
+    resume_state = load_checkpoint(args.resume, args) if args.resume else None
+    if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
+        run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
+    else:
+        run_dir = os.path.join("runs", run_name)
+    os.makedirs(run_dir, exist_ok=True)
+    run_lock = open(os.path.join(run_dir, "run.lock"), "w")
+    try:  # held until this process ends: two processes never write one run
+        fcntl.flock(run_lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        sys.exit(f"error: another process is writing {run_dir}; let it end (or stop it), then --resume")
     if args.track:
         import wandb
 
@@ -310,7 +371,13 @@ if __name__ == "__main__":
                     "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
                     "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
                     "sampled_length_mean": None, "episodes": None}
-    if not os.path.exists(eval_csv):
+    previous_wall_s = resume_state["wall_s"] if resume_state else 0.0  # wall-clock before this process
+    if resume_state and os.path.exists(eval_csv):  # a row written after the checkpoint is redone, not repeated
+        with open(eval_csv) as f:
+            kept = f.readlines()[:1 + resume_state["eval_rows"]]
+        with open(eval_csv, "w") as f:
+            f.writelines(kept)
+    else:
         with open(eval_csv, "w") as f:
             f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
@@ -333,7 +400,7 @@ if __name__ == "__main__":
         with open(eval_csv, "a") as f:
             f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
                                                   else str(summary.get(k, "")) for k in eval_columns),
-                              f"{time.time() - start_time:.1f}"]) + "\n")
+                              f"{previous_wall_s + time.time() - start_time:.1f}"]) + "\n")
         return summary
     # <<< shared: logging
 
@@ -351,14 +418,21 @@ if __name__ == "__main__":
 
     def extra_checkpoint_state():
         return {}
+    start_time = time.time()
     # <<< shared: bc-init
 
     # >>> shared: checkpointing
     def save_checkpoint(iteration):
-        """Everything needed to resume, written atomically (an interruption never leaves half a file)."""
-        state = {"run_name": run_name, "global_step": global_step, "iteration": iteration,
-                 "agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "args": vars(args)}
+        """Everything that shapes the rest of the run, with its checksum, written atomically (an interruption
+        never leaves half a file)."""
+        with open(eval_csv) as f:
+            eval_rows = len(f.readlines()) - 1  # a resumed run drops rows written after this checkpoint
+        state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
+                 "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
+                 "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()}}
         state.update(extra_checkpoint_state())
+        state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
         torch.save(state, tmp)
         os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
@@ -374,12 +448,17 @@ if __name__ == "__main__":
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_sigterm)
-    if not resume_state:
-        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
     # <<< shared: checkpointing
 
+    # >>> shared: start-or-resume
+    if resume_state:  # the random streams go on where the checkpoint left them
+        torch.set_rng_state(resume_state["rng"]["torch"])
+        np.random.set_state(resume_state["rng"]["numpy"])
+        random.setstate(resume_state["rng"]["random"])
+    else:
+        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
+    # <<< shared: start-or-resume
     # >>> shared: bc-train
-    start_time = time.time()
     states = agent.normalize(expert_obs)
     try:
         for global_step in range(global_step + 1, args.num_gradient_steps + 1):
@@ -407,7 +486,8 @@ if __name__ == "__main__":
     for key, value in latencies.items():
         writer.add_scalar(f"charts/{key}", value, global_step)
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": 0,
-             "gradient_steps": global_step, **ev, "wall_s": time.time() - start_time, **latencies}
+             "gradient_steps": global_step, **ev, "wall_s": previous_wall_s + time.time() - start_time,
+             **latencies}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± "

@@ -17,6 +17,8 @@ failure nor one that ends on success needs a hand-set sign for its reward. Only 
     python faopd_ppo.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/faopd_ppo.cleanrl_model
 """
 
+import fcntl
+import hashlib
 import json
 import os
 import random
@@ -334,6 +336,58 @@ def action_latencies(act, raw_obs, batch):
 # <<< shared: latency
 
 
+# >>> shared: resume
+# Flags that may differ on --resume (where the output goes, how long to run); every other one must match.
+RESUME_MAY_CHANGE = {"resume", "track", "wandb_project_name", "wandb_entity", "num_threads", "cuda", "save_model",
+                     "capture_video", "total_timesteps", "num_gradient_steps", "num_iterations"}
+
+
+def state_digest(obj, digest=None):
+    """sha256 of a checkpoint's contents, tensors and arrays by their bytes: a corrupted file is refused."""
+    digest = hashlib.sha256() if digest is None else digest
+    if isinstance(obj, torch.Tensor):
+        obj = obj.detach().cpu().contiguous().reshape(-1)
+        digest.update(f"{obj.dtype}{obj.numel()}".encode())
+        digest.update(obj.view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, np.ndarray):
+        digest.update(f"{obj.dtype}{obj.shape}".encode() + obj.tobytes())
+    elif isinstance(obj, dict):
+        for key in sorted(obj, key=str):
+            digest.update(repr(key).encode())
+            state_digest(obj[key], digest)
+    elif isinstance(obj, (list, tuple)):
+        digest.update(f"{type(obj).__name__}{len(obj)}".encode())
+        for item in obj:
+            state_digest(item, digest)
+    else:
+        digest.update(repr(obj).encode())
+    return digest
+
+
+def load_checkpoint(path, args):
+    """The state a --resume checkpoint holds; a one-line exit if it is missing or corrupted, or was written by
+    another script or with other flags."""
+    if not os.path.isfile(path):
+        sys.exit(f"error: --resume {path!r} is not a file; pass the checkpoint.pt of an interrupted run")
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+        expected = state.pop("sha256")
+    except Exception as e:  # not a torch file, or not one of our checkpoints
+        sys.exit(f"error: --resume {path!r} is not a checkpoint of this code ({type(e).__name__}); pass the "
+                 "checkpoint.pt of an interrupted run")
+    if state_digest(state).hexdigest() != expected:
+        sys.exit(f"error: --resume {path!r} is corrupted (its checksum does not match); start the run afresh")
+    script = os.path.basename(__file__)
+    if state.get("script") != script:
+        sys.exit(f"error: --resume {path!r} was written by {state.get('script')}, not {script}; resume it with that")
+    for key, value in vars(args).items():
+        if key not in RESUME_MAY_CHANGE and key in state["args"] and state["args"][key] != value:
+            sys.exit(f"error: --resume {path!r} was made with --{key.replace('_', '-')} {state['args'][key]!r}, "
+                     f"not {value!r}; resume with the flags the run was started with")
+    return state
+# <<< shared: resume
+
+
 # >>> shared: ppo-agent
 def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     torch.nn.init.orthogonal_(layer.weight, std)
@@ -401,16 +455,17 @@ class Agent(nn.Module):
     def get_action_and_value(self, x, action=None):
         action_mean = self.actor_mean(x)
         action_std = torch.exp(self.actor_logstd.expand_as(action_mean))
-        probs = Normal(action_mean, action_std)
+        probs = Normal(action_mean, action_std, validate_args=False)  # diverged weights: the loss check says so
         if action is None:
             action = probs.sample()
         return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
 
 
-def save_model(path, agent, args):
-    """The student with its observation normaliser (`obs_rms.*` in the state dict) and its sizes."""
+def save_model(path, agent, args, **extra):
+    """The student with its observation normaliser (`obs_rms.*` in the state dict), its sizes and `extra`."""
     torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features,
-                "act_dim": agent.actor_logstd.shape[1], "args": vars(args)}, path)
+                "act_dim": agent.actor_logstd.shape[1], "args": vars(args), **extra}, path + ".tmp")
+    os.replace(path + ".tmp", path)  # atomic: a kill never leaves half a model
 
 
 def load_model(path, args):
@@ -647,10 +702,17 @@ if __name__ == "__main__":
         return torch.cat([states_norm, torch.zeros(len(states_norm), flag_dim), acts], 1)
 
     # >>> shared: logging
-    resume_state = torch.load(args.resume, weights_only=False) if args.resume else None
-    if resume_state:
-        run_name = resume_state["run_name"]
-    run_dir = os.path.join("runs", run_name)
+    resume_state = load_checkpoint(args.resume, args) if args.resume else None
+    if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
+        run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
+    else:
+        run_dir = os.path.join("runs", run_name)
+    os.makedirs(run_dir, exist_ok=True)
+    run_lock = open(os.path.join(run_dir, "run.lock"), "w")
+    try:  # held until this process ends: two processes never write one run
+        fcntl.flock(run_lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        sys.exit(f"error: another process is writing {run_dir}; let it end (or stop it), then --resume")
     if args.track:
         import wandb
 
@@ -664,7 +726,13 @@ if __name__ == "__main__":
                     "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
                     "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
                     "sampled_length_mean": None, "episodes": None}
-    if not os.path.exists(eval_csv):
+    previous_wall_s = resume_state["wall_s"] if resume_state else 0.0  # wall-clock before this process
+    if resume_state and os.path.exists(eval_csv):  # a row written after the checkpoint is redone, not repeated
+        with open(eval_csv) as f:
+            kept = f.readlines()[:1 + resume_state["eval_rows"]]
+        with open(eval_csv, "w") as f:
+            f.writelines(kept)
+    else:
         with open(eval_csv, "w") as f:
             f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
@@ -687,7 +755,7 @@ if __name__ == "__main__":
         with open(eval_csv, "a") as f:
             f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
                                                   else str(summary.get(k, "")) for k in eval_columns),
-                              f"{time.time() - start_time:.1f}"]) + "\n")
+                              f"{previous_wall_s + time.time() - start_time:.1f}"]) + "\n")
         return summary
     # <<< shared: logging
 
@@ -727,14 +795,20 @@ if __name__ == "__main__":
 
     def extra_checkpoint_state():
         return {"teacher": teacher.state_dict(), "teacher_optimizer": teacher_optimizer.state_dict(),
-                "return_rms": return_rms.state_dict()}
+                "return_rms": return_rms.state_dict(), "best_eval_score": best_eval_score, "sps": sps}
 
     # >>> shared: checkpointing
     def save_checkpoint(iteration):
-        """Everything needed to resume, written atomically (an interruption never leaves half a file)."""
-        state = {"run_name": run_name, "global_step": global_step, "iteration": iteration,
-                 "agent": agent.state_dict(), "optimizer": optimizer.state_dict(), "args": vars(args)}
+        """Everything that shapes the rest of the run, with its checksum, written atomically (an interruption
+        never leaves half a file)."""
+        with open(eval_csv) as f:
+            eval_rows = len(f.readlines()) - 1  # a resumed run drops rows written after this checkpoint
+        state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
+                 "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
+                 "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()}}
         state.update(extra_checkpoint_state())
+        state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
         torch.save(state, tmp)
         os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
@@ -750,8 +824,6 @@ if __name__ == "__main__":
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_sigterm)
-    if not resume_state:
-        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
     # <<< shared: checkpointing
 
     def extra_policy_loss(mb_inds):
@@ -779,9 +851,23 @@ if __name__ == "__main__":
         return args.beta * ad_loss
 
     ad_losses = []
-    # >>> shared: rollout
+    # >>> shared: ppo-start
     start_time, time_outside_training = time.time(), 0.0
-    steps_at_start, best_eval_score = global_step, -np.inf
+    steps_at_start, sps = global_step, resume_state["sps"] if resume_state else 0
+    best_eval_score = resume_state["best_eval_score"] if resume_state else -np.inf
+    best_path = os.path.join(run_dir, "best.cleanrl_model")
+    if resume_state and os.path.exists(best_path):  # a best saved after the checkpoint: only a better one replaces it
+        best_eval_score = max(best_eval_score, torch.load(best_path, weights_only=False).get("score", -np.inf))
+    # <<< shared: ppo-start
+    # >>> shared: start-or-resume
+    if resume_state:  # the random streams go on where the checkpoint left them
+        torch.set_rng_state(resume_state["rng"]["torch"])
+        np.random.set_state(resume_state["rng"]["numpy"])
+        random.setstate(resume_state["rng"]["random"])
+    else:
+        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
+    # <<< shared: start-or-resume
+    # >>> shared: rollout
     next_obs_raw, _ = envs.reset(seed=args.seed + global_step)
     iteration = start_iteration
     try:
@@ -965,6 +1051,8 @@ if __name__ == "__main__":
                     optimizer.step()
                 if args.target_kl is not None and approx_kl > args.target_kl:
                     break
+            if not all(torch.isfinite(p).all() for p in agent.parameters()):  # before Normal() raises on them
+                stop(f"error: the student's weights diverged (inf or NaN) at step {global_step}")
 
             y_pred, y_true = b_values.numpy(), b_returns.numpy()
             var_y = np.var(y_true)
@@ -998,7 +1086,7 @@ if __name__ == "__main__":
                       f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
                 if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
                     best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
-                    save_model(os.path.join(run_dir, "best.cleanrl_model"), agent, args)
+                    save_model(best_path, agent, args, score=best_eval_score)
                 time_outside_training += time.time() - eval_start
             save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
     except KeyboardInterrupt:
@@ -1007,10 +1095,11 @@ if __name__ == "__main__":
     ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
                           act_sampled=lambda o: agent.act(o, True))
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
-             **ev, "sps": sps, "wall_s": time.time() - start_time,
+             **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
+    save_checkpoint(args.num_iterations)  # now counting the final row: a longer --total-timesteps extends the run
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
           f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
           f"{ev['sampled_success_rate']:.2f}), SPS {sps}")

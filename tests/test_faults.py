@@ -1,0 +1,177 @@
+"""Faults: a run killed at any moment finishes on --resume with nothing lost and nothing repeated; checkpoints
+that do not belong to the run are refused in one line; two processes never write one run; divergence stops
+with the last finite checkpoint. The shared sections make this true of every script; FA-OPD is exercised."""
+
+import csv
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from conftest import ROOT, TINY, last_line, run_dirs, run_script
+
+FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"]
+MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
+# Maze2d: a random policy's evaluation episodes last 400 steps, a window wide enough to kill a run inside one.
+MAZE = ["--env-id", "faopd_envs:Maze2d-v0", "--demo-path", MAZE_DEMO, *TINY, *FAST_TEACHER,
+        "--eval-episodes", "4", "--eval-every", "256"]
+
+
+def start(args, cwd):
+    env = dict(os.environ, PYTHONUNBUFFERED="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    return subprocess.Popen([sys.executable, os.path.join(ROOT, "faopd_ppo.py"), *map(str, args)], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def kill_when(proc, cwd, ready, timeout=240):
+    """SIGKILL `proc` (no handler runs) as soon as `ready(checkpoint state, run folder)` holds; returns the folder."""
+    deadline, seen = time.time() + timeout, None
+    while time.time() < deadline and proc.poll() is None:
+        folders = run_dirs(cwd) if os.path.isdir(os.path.join(cwd, "runs")) else []
+        path = os.path.join(folders[0], "checkpoint.pt") if folders else None
+        if path and os.path.exists(path) and os.path.getmtime(path) != seen:
+            seen = os.path.getmtime(path)
+            try:
+                state = torch.load(path, weights_only=False)
+            except Exception:  # replaced while being read: look again
+                continue
+            if ready(state, folders[0]):
+                proc.send_signal(signal.SIGKILL)
+                proc.wait()
+                return folders[0]
+        time.sleep(0.01)
+    pytest.fail(f"the run ended (or timed out) before the moment to kill it: {proc.communicate()}")
+
+
+def eval_rows(folder):
+    return list(csv.DictReader(open(os.path.join(folder, "eval.csv"))))
+
+
+def without_wall_clock(rows):
+    return [{k: v for k, v in row.items() if k != "wall_s"} for row in rows]
+
+
+def test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result(tmp_path):
+    """The final evaluation (mean action, then sampled) needs the restored weights, normaliser and random
+    state to match the uninterrupted run's; eval.csv has the same rows, none repeated."""
+    args = [*MAZE, "--total-timesteps", "512"]
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    whole = run_script("faopd_ppo.py", *args, cwd=tmp_path / "a")
+    assert whole.returncode == 0, whole.stderr
+    (whole_dir,) = run_dirs(tmp_path / "a")
+
+    proc = start(args, tmp_path / "b")
+    folder = kill_when(proc, tmp_path / "b", lambda state, _: state["iteration"] == 4)  # the last one
+    assert not os.path.exists(os.path.join(folder, "final.json"))
+    resumed = run_script("faopd_ppo.py", *args, "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path / "b")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"resumed {os.path.basename(folder)} at step 512" in resumed.stdout
+
+    a = json.load(open(os.path.join(whole_dir, "final.json")))
+    b = json.load(open(os.path.join(folder, "final.json")))
+    for key in ("return_mean", "success_rate", "sampled_return_mean", "sampled_length_mean", "global_step"):
+        assert a[key] == b[key], key
+    assert without_wall_clock(eval_rows(folder)) == without_wall_clock(eval_rows(whole_dir))
+    # Maze2d's returns are 0 at this budget: compare what the two runs end with, weights and random state.
+    whole_end = torch.load(os.path.join(whole_dir, "checkpoint.pt"), weights_only=False)
+    resumed_end = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
+    for key, value in whole_end["agent"].items():
+        assert torch.equal(value, resumed_end["agent"][key]), key
+    assert torch.equal(whole_end["rng"]["torch"], resumed_end["rng"]["torch"])
+    assert [int(r["global_step"]) for r in eval_rows(folder)] == [256, 512]
+
+
+def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper_demo):
+    """Killed early in a run of eight iterations: while another process holds the run, --resume is refused;
+    resumed from another directory, the run finishes in its own folder with every evaluation once, the
+    optimiser's step count of an uninterrupted run, and a best model saved after the checkpoint kept."""
+    args = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER, "--eval-every", "512",
+            "--total-timesteps", "1024"]
+    folder = kill_when(start(args, tmp_path), tmp_path, lambda state, _: state["iteration"] >= 1)
+    killed = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
+    assert 1 <= killed["iteration"] < 4 and killed["eval_rows"] == 0 and killed["best_eval_score"] == -float("inf")
+
+    with open(os.path.join(folder, "run.lock")) as held:  # as a live process of this run holds it
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        second = run_script("faopd_ppo.py", *args, "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path)
+    assert second.returncode != 0 and "Traceback" not in second.stderr
+    assert last_line(second.stderr).startswith(f"error: another process is writing {folder}")
+
+    # What a kill just after the evaluation at step 512 leaves, before its checkpoint: that evaluation's row
+    # and a best model, both newer than the checkpoint. The row is redone; the model only replaced by a better.
+    with open(os.path.join(folder, "eval.csv"), "a") as f:
+        f.write("512,-12345.0,0,0,1,0,0,0,1,2,1.0\n")
+    torch.save({"score": 1e9}, os.path.join(folder, "best.cleanrl_model"))
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    resumed = run_script("faopd_ppo.py", *args, "--resume", os.path.join(folder, "checkpoint.pt"), cwd=elsewhere)
+    assert resumed.returncode == 0, resumed.stderr
+    assert not (elsewhere / "runs").exists() and run_dirs(tmp_path) == [folder]
+    rows = eval_rows(folder)
+    assert [int(r["global_step"]) for r in rows] == [512, 1024]
+    assert all(float(r["return_mean"]) != -12345.0 for r in rows)
+    final_state = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
+    adam_steps = {int(s["step"]) for s in final_state["optimizer"]["state"].values()}
+    assert adam_steps == {8 * 2 * 1}  # iterations × minibatches × epochs: the optimiser went on, not afresh
+    assert torch.load(os.path.join(folder, "best.cleanrl_model"), weights_only=False)["score"] == 1e9
+
+
+def test_a_checkpoint_that_is_not_this_runs_is_refused_in_one_line(tmp_path):
+    args = [*MAZE, "--total-timesteps", "128", "--eval-every", "0"]
+    assert run_script("faopd_ppo.py", *args, cwd=tmp_path).returncode == 0
+    (folder,) = run_dirs(tmp_path)
+    checkpoint = os.path.join(folder, "checkpoint.pt")
+
+    def refusal(*extra):
+        proc = run_script("faopd_ppo.py", *args, *extra, cwd=tmp_path)
+        assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+        return last_line(proc.stderr)
+
+    assert "was made with --hidden-size 256, not 64" in refusal("--resume", checkpoint, "--hidden-size", "64")
+    assert "was made with --beta 2.0, not 0.5" in refusal("--resume", checkpoint, "--beta", "0.5")
+    assert "is not a file" in refusal("--resume", str(tmp_path / "missing.pt"))
+    state = torch.load(checkpoint, weights_only=False)
+    torch.save(dict(state, script="gail_ppo.py"), tmp_path / "other.pt")
+    assert "is corrupted" in refusal("--resume", str(tmp_path / "other.pt"))  # edited: its checksum is stale
+    raw = bytearray(open(checkpoint, "rb").read())
+    position = raw.find(b"data/0") + 4096  # inside the first tensor's bytes
+    raw[position] ^= 0xFF
+    (tmp_path / "flipped.pt").write_bytes(bytes(raw))
+    assert "is corrupted" in refusal("--resume", str(tmp_path / "flipped.pt"))
+    (tmp_path / "text.pt").write_text("not a checkpoint")
+    assert "is not a checkpoint of this code" in refusal("--resume", str(tmp_path / "text.pt"))
+    assert run_dirs(tmp_path) == [folder]  # none of them wrote anything
+
+
+def test_a_checkpoint_of_another_script_is_refused(tmp_path, hopper_demo):
+    common = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, "--total-timesteps", "128",
+              "--eval-every", "0"]
+    assert run_script("gail_ppo.py", *common, cwd=tmp_path).returncode == 0
+    (folder,) = run_dirs(tmp_path)
+    proc = run_script("faopd_ppo.py", *common, *FAST_TEACHER, "--resume", os.path.join(folder, "checkpoint.pt"),
+                      cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert "was written by gail_ppo.py, not faopd_ppo.py" in last_line(proc.stderr)
+
+
+def test_diverging_weights_stop_with_the_last_finite_checkpoint(tmp_path, hopper_demo):
+    """One minibatch step at an infinite learning rate makes the weights non-finite while the loss that led
+    there was finite: the run stops in one line before the next rollout (where torch.distributions would
+    raise) and before the diverged weights reach the checkpoint."""
+    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                      "--num-minibatches", "1", "--total-timesteps", "512", "--learning-rate", "inf",
+                      "--eval-every", "0", cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    message = last_line(proc.stderr)
+    assert message.startswith("error: the student's weights diverged") and "--resume" in message
+    (folder,) = run_dirs(tmp_path)
+    state = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
+    assert all(torch.isfinite(v).all() for v in state["agent"].values())
