@@ -815,6 +815,8 @@ if __name__ == "__main__":
 
     def stop(message):
         """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second signal must not cut the clean exit short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         writer.close()
         envs.close()
         checkpoint = os.path.join(run_dir, "checkpoint.pt")

@@ -139,6 +139,15 @@ def command_for(run, root):
     return run.argv
 
 
+def die_with_parent():
+    """In the child, before exec (Linux): SIGTERM it when the runner dies, even by SIGKILL, so that no run goes on
+    as an orphan; SIGTERM makes a script checkpoint and exit, and the next invocation resumes it."""
+    import ctypes
+    import signal as signal_
+
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal_.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+
+
 def run_command(argv, run_glob, log_rel, workdir, repo_root, compact_outputs=COMPACT_OUTPUTS):
     """Run one command (its script found in repo_root) from workdir, where its runs/ folder lands, its output
     appended to workdir/log_rel. Returns (exit code, host, {path relative to workdir: bytes} of the log and of
@@ -157,7 +166,8 @@ def run_command(argv, run_glob, log_rel, workdir, repo_root, compact_outputs=COM
     with open(log_path, "a") as log:
         log.write(f"$ {' '.join(shlex_.quote(a) for a in argv)}\n")
         log.flush()
-        code = subprocess_.call(argv, cwd=workdir, stdout=log, stderr=subprocess_.STDOUT, env=env)
+        code = subprocess_.call(argv, cwd=workdir, stdout=log, stderr=subprocess_.STDOUT, env=env,
+                                preexec_fn=die_with_parent if sys_.platform == "linux" else None)
     files = {log_rel: open(log_path, "rb").read()}
     folders = sorted(glob_.glob(os_.path.join(workdir, run_glob)), key=os_.path.getmtime)
     for name in compact_outputs if folders else ():

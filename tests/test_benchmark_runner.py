@@ -1,6 +1,7 @@
 """benchmark/run.py and benchmark/report.py: grid expansion, resume after a killed run, the Ray backend on a
 real local cluster, and the report on synthetic logs with known means."""
 
+import fcntl
 import json
 import os
 import shutil
@@ -106,6 +107,36 @@ def test_resume_after_killed_run(tmp_path, hopper_demo):
 
     third = run_runner(grid, tmp_path, "--dry-run")
     assert "1 finished" in third.stdout and "# finished: python faopd_ppo.py" in third.stdout
+
+
+def test_a_killed_runner_takes_its_runs_with_it(tmp_path, hopper_demo):
+    """SIGKILL to the runner alone (no handler runs in it): its run gets SIGTERM, checkpoints, exits, and leaves
+    its folder to the next invocation instead of going on as an orphan."""
+    flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --fm-num-steps 4 --num-samples 4 --disc-updates 1 --eval-every 0"
+    grid = write_grid(tmp_path / "g.py", "orphan", {"fa-opd": f"faopd_ppo.py {flags}"},
+                      {"Hopper-v5": {"steps": 128 * 400}}, [1])
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir",
+                             str(tmp_path), "--no-report"], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    (run,) = runner.expand(runner.load_grid(grid))
+    deadline = time.time() + 120
+    while time.time() < deadline and runner.run_state(run, str(tmp_path))[0] != "interrupted":
+        time.sleep(0.2)
+    folder = runner.run_state(run, str(tmp_path))[1]
+    proc.kill()  # the runner only, not its process group
+    proc.wait()
+    with open(os.path.join(folder, "run.lock")) as lock:  # the run holds it while it lives
+        deadline = time.time() + 30
+        while True:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                assert time.time() < deadline, "the run went on after its runner was killed"
+                time.sleep(0.2)
+    log = open(tmp_path / runner.log_rel_of(run)).read()
+    assert "interrupted; the last good checkpoint is kept" in log and "Traceback" not in log
+    assert not os.path.exists(os.path.join(folder, "final.json"))
 
 
 def free_port():
