@@ -19,7 +19,7 @@ TASKS = {
     "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth",
                                                                       "fa-opd-noclip", "fa-opd-vclip",
                                                                       "fa-opd-adboth-freeze", "fa-opd-freeze",
-                                                                      "fa-opd-absoffset"]},
+                                                                      "fa-opd-adboth5", "fa-opd-du30-5"]},
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py --norm-obs-until 1.0 --reward-offset 0",
