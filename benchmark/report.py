@@ -28,7 +28,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 sys.path.insert(0, REPO)  # faopd_envs, for the random-policy scores of its tasks
-from summarize import load_record, read_sps  # noqa: E402
+from grid import expand, load_grid, run_state  # noqa: E402
 
 # Paper's main table: final success rate or return, and the reference step budgets.
 PAPER = {
@@ -67,11 +67,30 @@ def metric_of(env_id):
     return "success_rate" if paper_task(env_id) in SUCCESS_TASKS else "return_mean"
 
 
+def read_sps(run_dir):
+    """(step, SPS) pairs of charts/SPS from the run's tensorboard file."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(run_dir, size_guidance={"scalars": 0})
+    acc.Reload()
+    if "charts/SPS" not in acc.Tags()["scalars"]:
+        return []
+    return [(e.step, e.value) for e in acc.Scalars("charts/SPS")]
+
+
+def load_record(run_copy):
+    final = json.load(open(os.path.join(run_copy, "final.json")))
+    rows = list(csv.DictReader(open(os.path.join(run_copy, "eval.csv"))))
+    final["curve"] = [(int(r["global_step"]), float(r["return_mean"])) for r in rows]
+    sps_path = os.path.join(run_copy, "sps.csv")
+    final["sps_median"] = float(np.median([float(r["sps"]) for r in csv.DictReader(open(sps_path))])) \
+        if os.path.exists(sps_path) else float("nan")
+    return final
+
+
 def collect(runs, workdir, out_dir):
     """One record per finished run: copy its compact logs from runs/ (if present) into out_dir/runs/<id>/,
     then read the copy. Runs copied before (committed) count too, so raw runs are not needed to rebuild."""
-    from run import run_state
-
     records = []
     for run in runs:
         dest = os.path.join(out_dir, "runs", run.run_id)
@@ -342,7 +361,6 @@ if __name__ == "__main__":
     parser.add_argument("grid", help="grid name (benchmark/grids/<name>.py) or path")
     parser.add_argument("--update-readme", action="store_true", help="rewrite README.md's block for this study")
     args = parser.parse_args()
-    from run import expand, load_grid
 
     grid = load_grid(args.grid)
     write_report(grid, expand(grid), update_readme=args.update_readme)

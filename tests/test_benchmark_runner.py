@@ -295,3 +295,13 @@ def test_sps_ratio_against_the_plain_ppo():
     assert "| ppo | 10 env steps | 1.0 | – | – | – | 2000 | 1.00 |" in table
     assert "| faopd | 10 env steps | 1.0 | 0.5 | 123 | – | 1200 | 0.60 |" in table  # the sampled policy beside it
     assert "| bc | 5 gradient steps | 1.0 | – | – | – | – | – |" in table
+
+
+def test_report_does_not_import_the_runner_and_dry_run_survives_a_closed_pipe(tmp_path):
+    code = "import sys; sys.path.insert(0, 'benchmark'); import report; print('run' in sys.modules)"
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == "False", proc.stderr
+    grid = write_grid(tmp_path / "big.py", "big", {"fa-opd": "faopd_ppo.py"}, {"Hopper-v5": {}}, list(range(2000)))
+    proc = subprocess.run(f"{sys.executable} benchmark/run.py {grid} --workdir {tmp_path} --dry-run | head -1",
+                          shell=True, cwd=ROOT, capture_output=True, text=True)  # ≈ 200 kB: more than a pipe holds
+    assert proc.stdout.startswith("grid big:") and proc.stderr == "", proc.stderr
