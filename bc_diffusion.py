@@ -20,7 +20,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -86,7 +86,7 @@ class Args:
     """size of the sinusoidal embedding of the diffusion step"""
     num_diffusion_steps: int = 100
     """T: diffusion steps of training and of full DDPM sampling"""
-    beta_schedule: str = "cosine"
+    beta_schedule: Literal["cosine", "linear"] = "cosine"
     """`linear` (1e-4 … 0.02) or `cosine` (Nichol & Dhariwal 2021)"""
     num_inference_steps: int = 0
     """sampling steps per action: 0 or T = ancestral DDPM over all T steps; fewer = DDIM (η = 0)"""
@@ -94,8 +94,6 @@ class Args:
     """clip the predicted clean action to ±clip_sample during sampling (0: no clip)"""
     norm_obs: bool = True
     """normalise states by the demonstrations' mean and std"""
-    latency_batch: int = 32
-    """batch size N for the batch-N action-latency measurement (batch 1 is always measured)"""
 
 
 # >>> shared: make-env
@@ -126,7 +124,8 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         envs = gym.vector.SyncVectorEnv(
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
+            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
                  f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
     if not isinstance(envs.single_action_space, gym.spaces.Box):
@@ -136,8 +135,11 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 # <<< shared: make-env
 
 # >>> shared: demonstrations
-def load_demonstrations(path, obs_dim, act_dim):
-    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+def load_demonstrations(path, envs, args):
+    """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
+    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
         sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
                  f"--env-id <env>` or pass --demo-path")
@@ -161,6 +163,13 @@ def load_demonstrations(path, obs_dim, act_dim):
                  f"{metadata.get('env_id', 'unknown')})")
     if not (np.isfinite(obs).all() and np.isfinite(act).all()):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    if metadata.get("env_id", args.env_id) != args.env_id:
+        sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
+                 "pass the file made for this env (or make one with collect_experts.py)")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    if (act < low - 1e-5).any() or (act > high + 1e-5).any():
+        sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
+                 f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
     return demo, metadata
 # <<< shared: demonstrations
 
@@ -254,6 +263,35 @@ def load_checkpoint(path, args):
                      f"not {value!r}; resume with the flags the run was started with")
     return state
 # <<< shared: resume
+
+# >>> shared: check-flags
+FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+
+
+def check_flags(args, rules):
+    """Before any work: a one-line exit that names the first flag whose value no run can use. `rules` maps a
+    requirement of FLAG_TESTS to the names it applies to (space-separated; None values are not checked)."""
+    for need, names in rules.items():
+        for name in names.split():
+            value = getattr(args, name)
+            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+                sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError:
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
+                 "'{\"init_noise_ratio\": 1.5}'")
+# <<< shared: check-flags
+
+
+def check_args(args):
+    check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth time_embed_dim num_diffusion_steps "
+                              "eval_episodes num_threads latency_batch",
+                       "≥ 0": "eval_every num_inference_steps", "> 0": "learning_rate clip_sample"})
+
 
 def time_embedding(t, dim):
     """Sinusoidal features of the normalised diffusion step t = k / T ∈ [0, 1]."""
@@ -354,6 +392,7 @@ def load_model(path, args):
 if __name__ == "__main__":
     # >>> shared: bc-setup
     args = tyro.cli(Args)
+    check_args(args)
     random.seed(args.seed)
     np.random.seed(args.seed)
     torch.manual_seed(args.seed)
@@ -373,7 +412,7 @@ if __name__ == "__main__":
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
     demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
-    demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
+    demo, demo_meta = load_demonstrations(demo_path, envs, args)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
@@ -479,10 +518,11 @@ if __name__ == "__main__":
         checkpoint = os.path.join(run_dir, "checkpoint.pt")
         sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
-    def on_sigterm(signum, frame):
-        raise KeyboardInterrupt
+    def on_signal(signum, frame):  # SIGTERM (a runner, a scheduler) or Ctrl-C, wherever it lands
+        stop("interrupted")
 
-    signal.signal(signal.SIGTERM, on_sigterm)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     # <<< shared: checkpointing
 
     # >>> shared: start-or-resume
@@ -523,8 +563,9 @@ if __name__ == "__main__":
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": 0,
              "gradient_steps": global_step, **ev, "wall_s": previous_wall_s + time.time() - start_time,
              **latencies}
-    with open(os.path.join(run_dir, "final.json"), "w") as f:
+    with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
+    os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± "
           f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}; action latency "
           + ", ".join(f"{k[len('latency_ms_'):]} {v:.2f} ms" for k, v in latencies.items()))

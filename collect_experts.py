@@ -236,7 +236,8 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         envs = gym.vector.SyncVectorEnv(
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
+            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
                  f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
     if not isinstance(envs.single_action_space, gym.spaces.Box):
@@ -247,8 +248,11 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 
 
 # >>> shared: demonstrations
-def load_demonstrations(path, obs_dim, act_dim):
-    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+def load_demonstrations(path, envs, args):
+    """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
+    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
         sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
                  f"--env-id <env>` or pass --demo-path")
@@ -272,6 +276,13 @@ def load_demonstrations(path, obs_dim, act_dim):
                  f"{metadata.get('env_id', 'unknown')})")
     if not (np.isfinite(obs).all() and np.isfinite(act).all()):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    if metadata.get("env_id", args.env_id) != args.env_id:
+        sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
+                 "pass the file made for this env (or make one with collect_experts.py)")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    if (act < low - 1e-5).any() or (act > high + 1e-5).any():
+        sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
+                 f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
     return demo, metadata
 # <<< shared: demonstrations
 
@@ -1009,10 +1020,11 @@ def train_ppo(args, envs, run_name, expert_path):
         checkpoint = os.path.join(run_dir, "checkpoint.pt")
         sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
-    def on_sigterm(signum, frame):
-        raise KeyboardInterrupt
+    def on_signal(signum, frame):  # SIGTERM (a runner, a scheduler) or Ctrl-C, wherever it lands
+        stop("interrupted")
 
-    signal.signal(signal.SIGTERM, on_sigterm)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     # <<< shared: checkpointing
 
     def extra_policy_loss(mb_inds):
@@ -1194,8 +1206,9 @@ def train_ppo(args, envs, run_name, expert_path):
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
-    with open(os.path.join(run_dir, "final.json"), "w") as f:
+    with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
+    os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
     save_checkpoint(args.num_iterations)  # now counting the final row: a longer --total-timesteps extends the run
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
           f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "

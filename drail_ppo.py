@@ -20,7 +20,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -130,7 +130,7 @@ class Args:
     # --- DRAIL: diffusion-model discriminator -----------------------------------------------------
     diffusion_steps: int = 1000
     """T of the DDPM schedule over the joint (s, a)"""
-    beta_schedule: str = "cosine"
+    beta_schedule: Literal["cosine", "linear"] = "cosine"
     """DDPM noise schedule: `cosine` (Nichol & Dhariwal 2021, as DRAIL's code) or `linear` (Ho et al. 2020)"""
     beta_start: float = 1e-4
     """first β of the linear DDPM schedule (--beta-schedule linear)"""
@@ -212,7 +212,8 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         envs = gym.vector.SyncVectorEnv(
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
+            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
                  f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
     if not isinstance(envs.single_action_space, gym.spaces.Box):
@@ -223,8 +224,11 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 
 
 # >>> shared: demonstrations
-def load_demonstrations(path, obs_dim, act_dim):
-    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+def load_demonstrations(path, envs, args):
+    """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
+    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
         sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
                  f"--env-id <env>` or pass --demo-path")
@@ -248,6 +252,13 @@ def load_demonstrations(path, obs_dim, act_dim):
                  f"{metadata.get('env_id', 'unknown')})")
     if not (np.isfinite(obs).all() and np.isfinite(act).all()):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    if metadata.get("env_id", args.env_id) != args.env_id:
+        sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
+                 "pass the file made for this env (or make one with collect_experts.py)")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    if (act < low - 1e-5).any() or (act > high + 1e-5).any():
+        sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
+                 f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
     return demo, metadata
 # <<< shared: demonstrations
 
@@ -507,16 +518,55 @@ def discriminator_loss(model, x_expert, x_agent):
                   "D_agent": torch.sigmoid(logit_a).mean().item()}
 
 
+# >>> shared: check-flags
+FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+
+
+def check_flags(args, rules):
+    """Before any work: a one-line exit that names the first flag whose value no run can use. `rules` maps a
+    requirement of FLAG_TESTS to the names it applies to (space-separated; None values are not checked)."""
+    for need, names in rules.items():
+        for name in names.split():
+            value = getattr(args, name)
+            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+                sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError:
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
+                 "'{\"init_noise_ratio\": 1.5}'")
+# <<< shared: check-flags
+
+
+# >>> shared: check-ppo-flags
+def check_ppo_flags(args):
+    """The flags every PPO script shares (see check_flags)."""
+    check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
+                              "hidden_size num_threads latency_batch",
+                       "≥ 0": "eval_every ent_coef vf_coef",
+                       "> 0": "adam_eps clip_coef max_grad_norm target_kl",
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+    if args.num_minibatches > args.num_envs * args.num_steps:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
+                 f"{args.num_envs * args.num_steps}); use at most that many")
+# <<< shared: check-ppo-flags
+
+
 def check_args(args):
-    if args.diffusion_steps < 1 or args.num_samples < 1:
-        sys.exit("error: --diffusion-steps and --num-samples must be >= 1")
-    if args.beta_schedule not in ("cosine", "linear"):
-        sys.exit(f"error: --beta-schedule {args.beta_schedule!r} is not one of cosine, linear")
+    check_ppo_flags(args)
+    check_flags(args, {"≥ 1": "diffusion_steps disc_hidden_size disc_depth time_embed_dim disc_batch_size "
+                              "reward_update_freq num_samples",
+                       "≥ 0": "disc_epochs logit_clip reward_clip",
+                       "> 0": "disc_lr beta_start beta_end"})
 
 
 if __name__ == "__main__":
     # >>> shared: setup
     args = tyro.cli(Args)
+    check_args(args)
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
@@ -543,9 +593,8 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
-    check_args(args)
     demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
-    demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
+    demo, demo_meta = load_demonstrations(demo_path, envs, args)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     # Absorbing states (DAC): the discriminator's state part gets a flag, 1 only in the absorbing pair (state 0,
@@ -682,10 +731,11 @@ if __name__ == "__main__":
         checkpoint = os.path.join(run_dir, "checkpoint.pt")
         sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
-    def on_sigterm(signum, frame):
-        raise KeyboardInterrupt
+    def on_signal(signum, frame):  # SIGTERM (a runner, a scheduler) or Ctrl-C, wherever it lands
+        stop("interrupted")
 
-    signal.signal(signal.SIGTERM, on_sigterm)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     # <<< shared: checkpointing
 
     def extra_policy_loss(mb_inds):
@@ -913,8 +963,9 @@ if __name__ == "__main__":
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
-    with open(os.path.join(run_dir, "final.json"), "w") as f:
+    with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
+    os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
     save_checkpoint(args.num_iterations)  # now counting the final row: a longer --total-timesteps extends the run
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
           f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "

@@ -26,7 +26,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -140,7 +140,7 @@ class Args:
     """hidden layers of the teacher's velocity network v_θ"""
     discrim_num_unit: int = 128
     """hidden width of v_θ"""
-    teacher_arch: str = "mlp"
+    teacher_arch: Literal["mlp", "resnet"] = "mlp"
     """`mlp` (paper: depth × width SiLU MLP) or `resnet` (reference: input layer + 3 residual LayerNorm/SiLU
     blocks; use with --discrim-num-unit 1024 --label-repeat 10 --time-embed-dim 2)"""
     time_embed_dim: int = 16
@@ -171,7 +171,7 @@ class Args:
     """τ of the discriminator softmax (paper: 0.1)"""
     noise_scale: float = 0.5
     """σ of the FM source x0 ~ N(0, σ²I) (paper: 0.5; reference: 1.0)"""
-    dist_reduction: str = "mean"
+    dist_reduction: Literal["mean", "sum"] = "mean"
     """`mean` over the joint dimensions (reference; the paper's reported Dist ranges) or `sum` (paper's ‖·‖²)"""
     logit_clip: float = 5.0
     """clip the reward logit to ±logit_clip before the offset (0: no clip)"""
@@ -192,16 +192,16 @@ class Args:
     """the student's initial log σ (paper: 0, σ = 1); pilot flag, README 'Deviations'"""
     beta: float = 2.0
     """β: weight of the action-distillation MSE (paper: 2)"""
-    ad_action: str = "mean"
+    ad_action: Literal["mean", "sample"] = "mean"
     """student action in the AD loss: `mean` μ_φ(s) (reference; keeps PPO's trust region) or `sample`
     (paper's a_π ~ π, reparameterised: its E‖a_π − a_G‖² = ‖μ − a_G‖² + Σσ² collapses σ; README 'Deviations')"""
-    ad_sampler: str = "conditional"
+    ad_sampler: Literal["conditional", "inpaint"] = "conditional"
     """how a_G ~ G_θ(· | s, c=1) is drawn: `conditional` (the teacher also learns a | s with the state part clean,
     t_s = 1, and integrates the action part alone: exact for a perfect teacher) or `inpaint` (replacement
     inpainting of the state part along the joint flow: biased, README 'Action targets')"""
-    ad_reduction: str = "sum"
+    ad_reduction: Literal["sum", "mean"] = "sum"
     """`sum` over action dims (paper ‖·‖²) or `mean` (reference 0.5 × MSE: use with --beta 0.5)"""
-    ad_states: str = "student"
+    ad_states: Literal["student", "both", "teacher"] = "student"
     """where a_G is drawn: `student` (paper: the student-visited states), `both` (DAgger's aggregate: the visited
     states and as many of the expert's, each minibatch the same number of each), or `teacher` (reference: joint
     samples of the c=1 teacher, drawn for every minibatch)"""
@@ -213,7 +213,7 @@ class Args:
     """start the running observation statistics from the expert states (then only student visits update them)"""
     chunk_size: int = 16384
     """rows per teacher forward pass (batched, chunked; 16384 measured fastest here)"""
-    teacher_dtype: str = "auto"
+    teacher_dtype: Literal["auto", "float32", "bfloat16"] = "auto"
     """compute dtype of the teacher's passes (training, reward, inpainting): `float32`, `bfloat16` (autocast;
     weights and optimiser stay float32), or `auto` (bfloat16 where the CPU has AVX512-BF16/AMX: ≈2× faster)"""
 
@@ -255,7 +255,8 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         envs = gym.vector.SyncVectorEnv(
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
+            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
                  f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
     if not isinstance(envs.single_action_space, gym.spaces.Box):
@@ -266,8 +267,11 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 
 
 # >>> shared: demonstrations
-def load_demonstrations(path, obs_dim, act_dim):
-    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+def load_demonstrations(path, envs, args):
+    """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
+    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
         sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
                  f"--env-id <env>` or pass --demo-path")
@@ -291,6 +295,13 @@ def load_demonstrations(path, obs_dim, act_dim):
                  f"{metadata.get('env_id', 'unknown')})")
     if not (np.isfinite(obs).all() and np.isfinite(act).all()):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    if metadata.get("env_id", args.env_id) != args.env_id:
+        sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
+                 "pass the file made for this env (or make one with collect_experts.py)")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    if (act < low - 1e-5).any() or (act > high + 1e-5).any():
+        sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
+                 f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
     return demo, metadata
 # <<< shared: demonstrations
 
@@ -640,22 +651,56 @@ def teacher_loss(teacher, x_expert, x_agent, args, state_dim):
     return loss, stats
 
 
+# >>> shared: check-flags
+FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+
+
+def check_flags(args, rules):
+    """Before any work: a one-line exit that names the first flag whose value no run can use. `rules` maps a
+    requirement of FLAG_TESTS to the names it applies to (space-separated; None values are not checked)."""
+    for need, names in rules.items():
+        for name in names.split():
+            value = getattr(args, name)
+            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+                sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError:
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
+                 "'{\"init_noise_ratio\": 1.5}'")
+# <<< shared: check-flags
+
+
+# >>> shared: check-ppo-flags
+def check_ppo_flags(args):
+    """The flags every PPO script shares (see check_flags)."""
+    check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
+                              "hidden_size num_threads latency_batch",
+                       "≥ 0": "eval_every ent_coef vf_coef",
+                       "> 0": "adam_eps clip_coef max_grad_norm target_kl",
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+    if args.num_minibatches > args.num_envs * args.num_steps:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
+                 f"{args.num_envs * args.num_steps}); use at most that many")
+# <<< shared: check-ppo-flags
+
+
 def check_args(args):
-    choices = {"teacher_arch": ("mlp", "resnet"), "dist_reduction": ("mean", "sum"),
-               "ad_sampler": ("conditional", "inpaint"),
-               "ad_action": ("sample", "mean"), "ad_reduction": ("sum", "mean"),
-               "ad_states": ("student", "both", "teacher"),
-               "teacher_dtype": ("auto", "float32", "bfloat16")}
-    for name, allowed in choices.items():
-        if getattr(args, name) not in allowed:
-            sys.exit(f"error: --{name.replace('_', '-')} {getattr(args, name)!r} is not one of {allowed}")
-    if args.temperature <= 0 or args.noise_scale <= 0 or args.num_samples < 1 or args.fm_num_steps < 1:
-        sys.exit("error: --temperature and --noise-scale must be > 0, --num-samples and --fm-num-steps >= 1")
+    check_ppo_flags(args)
+    check_flags(args, {"≥ 1": "fm_num_steps discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
+                              "reward_update_freq num_samples train_num_samples ad_teacher_samples ad_teacher_steps "
+                              "chunk_size",
+                       "≥ 0": "disc_updates expert_loss_rate logit_clip reward_clip beta",
+                       "> 0": "disc_lr temperature noise_scale"})
 
 
 if __name__ == "__main__":
     # >>> shared: setup
     args = tyro.cli(Args)
+    check_args(args)
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
@@ -682,9 +727,8 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
-    check_args(args)
     demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
-    demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
+    demo, demo_meta = load_demonstrations(demo_path, envs, args)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     # Absorbing states (DAC): the teacher's state part gets a flag, 1 only in the absorbing pair (state 0,
@@ -822,10 +866,11 @@ if __name__ == "__main__":
         checkpoint = os.path.join(run_dir, "checkpoint.pt")
         sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
-    def on_sigterm(signum, frame):
-        raise KeyboardInterrupt
+    def on_signal(signum, frame):  # SIGTERM (a runner, a scheduler) or Ctrl-C, wherever it lands
+        stop("interrupted")
 
-    signal.signal(signal.SIGTERM, on_sigterm)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     # <<< shared: checkpointing
 
     def extra_policy_loss(mb_inds):
@@ -1099,8 +1144,9 @@ if __name__ == "__main__":
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
-    with open(os.path.join(run_dir, "final.json"), "w") as f:
+    with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
+    os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
     save_checkpoint(args.num_iterations)  # now counting the final row: a longer --total-timesteps extends the run
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
           f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "

@@ -20,7 +20,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -128,7 +128,7 @@ class Args:
     # <<< shared: args-ppo
 
     # --- adversarial imitation -----------------------------------------------------------------
-    variant: str = "gail"
+    variant: Literal["gail", "vail", "wail", "airl"] = "gail"
     """`gail` (BCE discriminator), `vail` (+ variational information bottleneck), `wail` (Wasserstein critic
     + gradient penalty), `airl` (f = g(s,a) + γh(s') − h(s), D = exp f / (exp f + π(a|s)))"""
     disc_hidden_size: int = 256
@@ -141,7 +141,7 @@ class Args:
     """passes over min(expert, agent) pairs per discriminator update"""
     reward_update_freq: int = 1
     """update the discriminator every this many PPO iterations"""
-    gail_reward: str = "logit"
+    gail_reward: Literal["logit", "softplus"] = "logit"
     """GAIL/VAIL reward: `logit` = log D − log(1 − D), or `softplus` = −log(1 − D) (always ≥ 0: pays survival)"""
     vail_z_dim: int = 8
     """VAIL: size of the bottleneck code z"""
@@ -208,7 +208,8 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         envs = gym.vector.SyncVectorEnv(
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError) as e:
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
+            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
                  f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
     if not isinstance(envs.single_action_space, gym.spaces.Box):
@@ -219,8 +220,11 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 
 
 # >>> shared: demonstrations
-def load_demonstrations(path, obs_dim, act_dim):
-    """Load an expert .npz (README 'Demonstration file format'); exit with a one-line error if unusable."""
+def load_demonstrations(path, envs, args):
+    """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
+    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
         sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
                  f"--env-id <env>` or pass --demo-path")
@@ -244,6 +248,13 @@ def load_demonstrations(path, obs_dim, act_dim):
                  f"{metadata.get('env_id', 'unknown')})")
     if not (np.isfinite(obs).all() and np.isfinite(act).all()):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    if metadata.get("env_id", args.env_id) != args.env_id:
+        sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
+                 "pass the file made for this env (or make one with collect_experts.py)")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    if (act < low - 1e-5).any() or (act > high + 1e-5).any():
+        sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
+                 f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
     return demo, metadata
 # <<< shared: demonstrations
 
@@ -529,16 +540,55 @@ def reward_logit(disc, agent, s, a, s_next, term, args):
     return out
 
 
+# >>> shared: check-flags
+FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+
+
+def check_flags(args, rules):
+    """Before any work: a one-line exit that names the first flag whose value no run can use. `rules` maps a
+    requirement of FLAG_TESTS to the names it applies to (space-separated; None values are not checked)."""
+    for need, names in rules.items():
+        for name in names.split():
+            value = getattr(args, name)
+            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+                sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError:
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
+                 "'{\"init_noise_ratio\": 1.5}'")
+# <<< shared: check-flags
+
+
+# >>> shared: check-ppo-flags
+def check_ppo_flags(args):
+    """The flags every PPO script shares (see check_flags)."""
+    check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
+                              "hidden_size num_threads latency_batch",
+                       "≥ 0": "eval_every ent_coef vf_coef",
+                       "> 0": "adam_eps clip_coef max_grad_norm target_kl",
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+    if args.num_minibatches > args.num_envs * args.num_steps:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
+                 f"{args.num_envs * args.num_steps}); use at most that many")
+# <<< shared: check-ppo-flags
+
+
 def check_args(args):
-    choices = {"variant": ("gail", "vail", "wail", "airl"), "gail_reward": ("logit", "softplus")}
-    for name, allowed in choices.items():
-        if getattr(args, name) not in allowed:
-            sys.exit(f"error: --{name.replace('_', '-')} {getattr(args, name)!r} is not one of {allowed}")
+    check_ppo_flags(args)
+    check_flags(args, {"≥ 1": "disc_hidden_size disc_batch_size reward_update_freq vail_z_dim",
+                       "≥ 0": "disc_epochs vail_info_constraint vail_beta_lr vail_beta_init gp_lambda logit_clip "
+                              "reward_clip",
+                       "> 0": "disc_lr"})
 
 
 if __name__ == "__main__":
     # >>> shared: setup
     args = tyro.cli(Args)
+    check_args(args)
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
@@ -565,9 +615,8 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
-    check_args(args)
     demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
-    demo, demo_meta = load_demonstrations(demo_path, obs_dim, act_dim)
+    demo, demo_meta = load_demonstrations(demo_path, envs, args)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     if args.variant == "airl" and not {"next_observations", "terminations"} <= set(demo):
@@ -717,10 +766,11 @@ if __name__ == "__main__":
         checkpoint = os.path.join(run_dir, "checkpoint.pt")
         sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
-    def on_sigterm(signum, frame):
-        raise KeyboardInterrupt
+    def on_signal(signum, frame):  # SIGTERM (a runner, a scheduler) or Ctrl-C, wherever it lands
+        stop("interrupted")
 
-    signal.signal(signal.SIGTERM, on_sigterm)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     # <<< shared: checkpointing
 
     def extra_policy_loss(mb_inds):
@@ -954,8 +1004,9 @@ if __name__ == "__main__":
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time,
              **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
-    with open(os.path.join(run_dir, "final.json"), "w") as f:
+    with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
+    os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
     save_checkpoint(args.num_iterations)  # now counting the final row: a longer --total-timesteps extends the run
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
           f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "

@@ -2,6 +2,7 @@
 
 import glob
 import json
+from types import SimpleNamespace
 import os
 
 import numpy as np
@@ -20,11 +21,12 @@ def check_demo_file(path):
     """Loads through the algorithm scripts' loader, matches its env, and its metadata matches its arrays."""
     demo = load(path)
     meta = json.loads(str(demo["metadata"]))
-    env = ce.make_env(meta["env_id"], meta["env_kwargs"], 0, False, "")()
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    assert np.all(env.action_space.low <= demo["actions"]) and np.all(demo["actions"] <= env.action_space.high)
-    env.close()
-    ce.load_demonstrations(path, obs_dim, act_dim)
+    args = SimpleNamespace(env_id=meta["env_id"], env_kwargs=json.dumps(meta["env_kwargs"]))
+    envs = ce.make_vector_env(args, 1, "")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    assert np.all(low <= demo["actions"]) and np.all(demo["actions"] <= high)
+    ce.load_demonstrations(path, envs, args)
+    envs.close()
     n = len(demo["observations"])
     for key in ("actions", "next_observations", "rewards", "terminations", "truncations", "episode_starts"):
         assert len(demo[key]) == n, key

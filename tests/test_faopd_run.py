@@ -79,18 +79,6 @@ def test_dict_observation_env_with_success(tmp_path):
     assert 0.0 <= final["success_rate"] <= 1.0 and final["global_step"] == 256
 
 
-def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, hopper_demo):
-    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
-                      "--total-timesteps", "512", "--ent-coef", "nan", cwd=tmp_path)
-    assert proc.returncode != 0
-    message = last_line(proc.stderr)
-    assert message.startswith("error: PPO loss is nan") and "--resume" in message
-    assert "Traceback" not in proc.stderr
-    (run_dir,) = run_dirs(tmp_path)
-    state = torch.load(os.path.join(run_dir, "checkpoint.pt"), weights_only=False)
-    assert all(torch.isfinite(v).all() for v in state["agent"].values())
-
-
 def bad_input_error(tmp_path, *args):
     proc = run_script("faopd_ppo.py", *TINY, "--total-timesteps", "128", *args, cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr

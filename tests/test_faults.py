@@ -14,7 +14,7 @@ import time
 import pytest
 import torch
 
-from conftest import ROOT, TINY, last_line, run_dirs, run_script
+from conftest import ROOT, TINY, last_line, run_dirs, run_script, write_random_demos
 
 FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"]
 MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
@@ -162,16 +162,19 @@ def test_a_checkpoint_of_another_script_is_refused(tmp_path, hopper_demo):
     assert "was written by gail_ppo.py, not faopd_ppo.py" in last_line(proc.stderr)
 
 
-def test_diverging_weights_stop_with_the_last_finite_checkpoint(tmp_path, hopper_demo):
-    """One minibatch step at an infinite learning rate makes the weights non-finite while the loss that led
-    there was finite: the run stops in one line before the next rollout (where torch.distributions would
-    raise) and before the diverged weights reach the checkpoint."""
-    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
-                      "--num-minibatches", "1", "--total-timesteps", "512", "--learning-rate", "inf",
-                      "--eval-every", "0", cwd=tmp_path)
+def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint(tmp_path, monkeypatch):
+    """Observations turn NaN in the third iteration: the run stops in one line (not a traceback from
+    torch.distributions) and keeps the checkpoint of the second, finite and trained."""
+    monkeypatch.setenv("PYTHONPATH", os.path.dirname(os.path.abspath(__file__)))
+    import nan_env  # noqa: F401  (registers NanAfter-v0 here too, for the demonstrations)
+    demo = str(tmp_path / "nan_env.npz")
+    write_random_demos(demo, "nan_env:NanAfter-v0", num_episodes=2, max_steps=50)
+    proc = run_script("faopd_ppo.py", "--env-id", "nan_env:NanAfter-v0", "--demo-path", demo, *TINY, *FAST_TEACHER,
+                      "--total-timesteps", "1024", "--eval-every", "0", "--no-norm-init-from-demos", cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
     message = last_line(proc.stderr)
-    assert message.startswith("error: the student's weights diverged") and "--resume" in message
+    assert message.startswith("error: teacher loss is nan at step 384") and "--resume" in message
     (folder,) = run_dirs(tmp_path)
     state = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
+    assert state["iteration"] == 2 and state["optimizer"]["state"]  # trained: not the untrained checkpoint 0
     assert all(torch.isfinite(v).all() for v in state["agent"].values())

@@ -1,0 +1,61 @@
+"""Bad input ends in one line that names the flag or file and what to do, before any work: no traceback, no
+run folder. Every script checks its flags the same way (a shared section); each is tried on a few."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from conftest import last_line, run_script
+
+FAOPD_CASES = [
+    (["--num-envs", "0"], "error: --num-envs is 0; it must be ≥ 1"),
+    (["--total-timesteps", "-5"], "error: --total-timesteps is -5; it must be ≥ 1"),
+    (["--eval-episodes", "0"], "error: --eval-episodes is 0; it must be ≥ 1"),
+    (["--beta", "-1"], "error: --beta is -1.0; it must be ≥ 0"),
+    (["--learning-rate", "nan"], "error: --learning-rate is nan; it must be in (0, 1]"),
+    (["--learning-rate", "1e39"], "error: --learning-rate is 1e+39; it must be in (0, 1]"),
+    (["--gamma", "1.5"], "error: --gamma is 1.5; it must be in (0, 1]"),
+    (["--num-samples", "0"], "error: --num-samples is 0; it must be ≥ 1"),
+    (["--num-minibatches", "5000"], "error: --num-minibatches 5000 exceeds the batch"),
+    (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
+    (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),
+    (["--env-kwargs", '{"no_such_kwarg": 1}'], "error: cannot make env 'Hopper-v5'"),
+    (["--env-id", "NoSuchEnv-v0"], "error: cannot make env 'NoSuchEnv-v0'"),
+]
+OTHER_CASES = {
+    "gail_ppo.py": [(["--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0"),
+                    (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1")],
+    "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1")],
+    "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
+                   (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object")],
+    "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1")],
+}
+CASES = [("faopd_ppo.py", *case) for case in FAOPD_CASES] + \
+        [(script, *case) for script, cases in OTHER_CASES.items() for case in cases]
+
+
+def refusal(tmp_path, script, *args):
+    proc = run_script(script, *args, cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "runs").exists()  # nothing written
+    return last_line(proc.stderr)
+
+
+@pytest.mark.parametrize("script,args,message", CASES, ids=[f"{c[0]}{' '.join(c[1])}" for c in CASES])
+def test_a_bad_flag_is_refused_in_one_line(tmp_path, script, args, message):
+    assert refusal(tmp_path, script, *args).startswith(message)
+
+
+def test_demonstrations_of_another_env_or_out_of_bounds_are_refused(tmp_path, hopper_demo):
+    with np.load(hopper_demo) as data:
+        demo = {k: data[k] for k in data.files}
+    meta = json.loads(str(demo["metadata"]))
+    np.savez(tmp_path / "other.npz", **dict(demo, metadata=np.array(json.dumps(dict(meta, env_id="Other-v0")))))
+    np.savez(tmp_path / "wide.npz", **dict(demo, actions=demo["actions"] * 3))
+    for script in ("faopd_ppo.py", "bc_flow.py"):
+        message = refusal(tmp_path, script, "--env-id", "Hopper-v5", "--demo-path", tmp_path / "other.npz")
+        assert "were made on Other-v0, not on --env-id Hopper-v5" in message
+        message = refusal(tmp_path, script, "--env-id", "Hopper-v5", "--demo-path", tmp_path / "wide.npz")
+        assert "outside Hopper-v5's bounds [-1, 1]" in message
