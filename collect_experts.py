@@ -167,6 +167,8 @@ class Args:
     """the target KL divergence threshold"""
     hidden_size: int = 256
     """width of the student's actor and critic (2 tanh layers; reference: 256)"""
+    init_logstd: float = -1.0
+    """the student's initial log σ, every action dimension (paper: 0, σ = 1; here σ = 0.37: README 'Deviations')"""
     norm_obs: bool = True
     """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
     norm_obs_until: float = 1.0
@@ -412,9 +414,9 @@ class RunningMeanStd(nn.Module):
 
 
 class Agent(nn.Module):
-    """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std initialised to 0."""
+    """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std (initial value given)."""
 
-    def __init__(self, obs_dim, act_dim, hidden, norm_obs=True):
+    def __init__(self, obs_dim, act_dim, hidden, norm_obs=True, init_logstd=0.0):
         super().__init__()
         self.obs_rms = RunningMeanStd(obs_dim)
         self.norm_obs = norm_obs
@@ -428,7 +430,7 @@ class Agent(nn.Module):
             layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
             layer_init(nn.Linear(hidden, act_dim), std=0.01),
         )
-        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+        self.actor_logstd = nn.Parameter(torch.full((1, act_dim), float(init_logstd)))
 
     def normalize(self, raw_obs):
         """Raw observations → the student's (and the teacher's) input; never updates the statistics."""
@@ -711,7 +713,7 @@ PLANNERS = {"maze-planner": lambda args: maze_planner, "fetch-script": lambda ar
 # Each task's recipe: the defaults `python collect_experts.py --env-id <id>` starts from (any flag overrides
 # them). They make the shipped experts and datasets; times measured on this 2-core machine (README "Tasks").
 LOCOMOTION = dict(algo="ppo", eval_every=100_000, num_demo_episodes=30, demo_min_length=1000,
-                  clip_vloss=True)  # the shipped experts were trained with value clipping, the old default
+                  clip_vloss=True, init_logstd=0.0)  # the shipped experts' settings: value clipping, σ0 = 1
 RECIPES = {
     "Hopper-v5": dict(LOCOMOTION, total_timesteps=3_000_000, demo_sizes="1"),
     "Walker2d-v5": dict(LOCOMOTION, total_timesteps=2_000_000,
@@ -965,7 +967,7 @@ def train_ppo(args, envs, run_name, expert_path):
         return summary
     # <<< shared: logging
 
-    agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
+    agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs, args.init_logstd)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     return_rms = RunningMeanStd(())  # running std of the discounted return, for --reward-norm
     discounted_return = np.zeros(args.num_envs)

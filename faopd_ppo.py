@@ -123,6 +123,8 @@ class Args:
     """the target KL divergence threshold"""
     hidden_size: int = 256
     """width of the student's actor and critic (2 tanh layers; reference: 256)"""
+    init_logstd: float = -1.0
+    """the student's initial log σ, every action dimension (paper: 0, σ = 1; here σ = 0.37: README 'Deviations')"""
     norm_obs: bool = True
     """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
     norm_obs_until: float = 1.0
@@ -188,8 +190,6 @@ class Args:
     """divide rewards by the running std of the discounted return (paper: False; reference: True)"""
     reward_clip: float = 0.0
     """clip |reward| to this value after offset/normalisation (0: no clip)"""
-    init_logstd: float = 0.0
-    """the student's initial log σ (paper: 0, σ = 1); pilot flag, README 'Deviations'"""
     beta: float = 2.0
     """β: weight of the action-distillation MSE (paper: 2)"""
     ad_action: Literal["mean", "sample"] = "mean"
@@ -431,9 +431,9 @@ class RunningMeanStd(nn.Module):
 
 
 class Agent(nn.Module):
-    """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std initialised to 0."""
+    """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std (initial value given)."""
 
-    def __init__(self, obs_dim, act_dim, hidden, norm_obs=True):
+    def __init__(self, obs_dim, act_dim, hidden, norm_obs=True, init_logstd=0.0):
         super().__init__()
         self.obs_rms = RunningMeanStd(obs_dim)
         self.norm_obs = norm_obs
@@ -447,7 +447,7 @@ class Agent(nn.Module):
             layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
             layer_init(nn.Linear(hidden, act_dim), std=0.01),
         )
-        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+        self.actor_logstd = nn.Parameter(torch.full((1, act_dim), float(init_logstd)))
 
     def normalize(self, raw_obs):
         """Raw observations → the student's (and the teacher's) input; never updates the statistics."""
@@ -803,8 +803,7 @@ if __name__ == "__main__":
         return summary
     # <<< shared: logging
 
-    agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs)
-    agent.actor_logstd.data.fill_(args.init_logstd)
+    agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs, args.init_logstd)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     teacher = Teacher(x_dim, args)
     teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)

@@ -92,4 +92,5 @@ def test_variant_end_to_end(tmp_path, hopper_demo, variant):
 
 def test_unknown_variant(tmp_path, hopper_demo):
     proc = run_script("gail_ppo.py", "--variant", "bcgan", "--demo-path", hopper_demo, cwd=tmp_path)
-    assert proc.returncode != 0 and "--variant 'bcgan' is not one of" in last_line(proc.stderr)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert "invalid choice 'bcgan' for argument '--variant'" in proc.stderr  # tyro checks the Literal
