@@ -490,7 +490,7 @@ if __name__ == "__main__":
 
     def extra_checkpoint_state():
         return {}
-    start_time = time.time()
+    start_time, steps_at_start = time.time(), global_step
     # <<< shared: bc-init
 
     # >>> shared: checkpointing
@@ -546,9 +546,13 @@ if __name__ == "__main__":
             optimizer.step()
             if global_step % 1000 == 0:
                 writer.add_scalar("losses/bc_loss", loss.item(), global_step)
-                writer.add_scalar("charts/gradient_steps_per_second", global_step / (time.time() - start_time),
-                                  global_step)
+                writer.add_scalar("charts/gradient_steps_per_second",
+                                  (global_step - steps_at_start) / (time.time() - start_time), global_step)
                 save_checkpoint(global_step)
+                if sys.stdout.isatty() or global_step % 5000 == 0:  # a log file gets fewer lines
+                    rate = (global_step - steps_at_start) / (time.time() - start_time)
+                    print(f"gradient step {global_step:,} of {args.num_gradient_steps:,}, loss {loss.item():.4f}, "
+                          f"≈ {(args.num_gradient_steps - global_step) / rate / 60:.1f} min left", flush=True)
             if args.eval_every and global_step % args.eval_every == 0 and global_step < args.num_gradient_steps:
                 ev = evaluate_and_log(agent.act, global_step)
                 print(f"gradient step {global_step}: eval return {ev['return_mean']:.1f} ± "

@@ -781,6 +781,8 @@ if __name__ == "__main__":
     # >>> shared: ppo-start
     start_time, time_outside_training = time.time(), 0.0
     steps_at_start, sps = global_step, resume_state["sps"] if resume_state else 0
+    recent_returns = []  # the training episodes' true returns since the last progress line
+    progress_every = 1 if sys.stdout.isatty() else 10  # iterations between progress lines (a log file: fewer)
     best_eval_score = resume_state["best_eval_score"] if resume_state else -np.inf
     best_path = os.path.join(run_dir, "best.cleanrl_model")
     if resume_state and os.path.exists(best_path):  # a best saved after the checkpoint: only a better one replaces it
@@ -833,6 +835,7 @@ if __name__ == "__main__":
                     fi = infos["final_info"]
                     for i in np.nonzero(fi.get("_episode", []))[0]:
                         writer.add_scalar("charts/episodic_return", fi["episode"]["r"][i], global_step)
+                        recent_returns.append(float(fi["episode"]["r"][i]))
                         writer.add_scalar("charts/episodic_length", fi["episode"]["l"][i], global_step)
                     for key in ("success", "is_success"):
                         for i in np.nonzero(fi.get("_" + key, []))[0]:
@@ -983,6 +986,13 @@ if __name__ == "__main__":
             writer.add_scalar("losses/explained_variance", explained_var, global_step)
             sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
             writer.add_scalar("charts/SPS", sps, global_step)
+            if (iteration - start_iteration) % progress_every == 0:
+                minutes_left = (time.time() - start_time) / (iteration - start_iteration + 1) / 60 * (
+                    args.num_iterations - iteration)
+                episodes = f"{np.mean(recent_returns):.1f}" if recent_returns else "–"
+                print(f"step {global_step:,} of {args.num_iterations * args.batch_size:,}, SPS {sps}, training "
+                      f"episodes' return {episodes}, ≈ {minutes_left:.1f} min left", flush=True)
+                recent_returns.clear()
 
             last_iteration = iteration == args.num_iterations
             if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every

@@ -16,6 +16,7 @@ def test_hopper_end_to_end_writes_logs_model_and_reloads(tmp_path, hopper_demo):
     proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
                       "--total-timesteps", "512", "--eval-every", "256", "--save-model", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[1].startswith("step 128 of 512, SPS ") and "min left" in proc.stdout  # progress
     (run_dir,) = run_dirs(tmp_path)
     assert os.path.basename(run_dir).startswith("Hopper-v5__faopd_ppo__1__")
     files = os.listdir(run_dir)
