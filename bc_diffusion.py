@@ -87,7 +87,7 @@ class Args:
     num_diffusion_steps: int = 100
     """T: diffusion steps of training and of full DDPM sampling"""
     beta_schedule: Literal["cosine", "linear"] = "cosine"
-    """`linear` (1e-4 … 0.02) or `cosine` (Nichol & Dhariwal 2021)"""
+    """`linear` (Ho et al. 2020: 1e-4 … 0.02 at T = 1000, scaled by 1000 / T) or `cosine` (Nichol & Dhariwal 2021)"""
     num_inference_steps: int = 0
     """sampling steps per action: 0 or T = ancestral DDPM over all T steps; fewer = DDIM (η = 0)"""
     clip_sample: float = 1.0
@@ -290,7 +290,7 @@ def check_flags(args, rules):
 def check_args(args):
     check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth time_embed_dim num_diffusion_steps "
                               "eval_episodes num_threads latency_batch",
-                       "≥ 0": "eval_every num_inference_steps", "> 0": "learning_rate clip_sample"})
+                       "≥ 0": "eval_every num_inference_steps clip_sample", "> 0": "learning_rate"})
 
 
 def time_embedding(t, dim):
@@ -301,8 +301,9 @@ def time_embedding(t, dim):
 
 
 def make_betas(schedule, T):
-    if schedule == "linear":
-        return torch.linspace(1e-4, 0.02, T)
+    if schedule == "linear":  # Ho et al.'s 1e-4 … 0.02 is for T = 1000; scaled so that ᾱ_T ≈ 4e-5 at any T
+        scale = 1000 / T
+        return torch.linspace(scale * 1e-4, min(scale * 0.02, 0.999), T)
     if schedule == "cosine":
         f = torch.cos((torch.arange(T + 1) / T + 0.008) / 1.008 * np.pi / 2) ** 2
         return (1 - f[1:] / f[:-1]).clamp(max=0.999)

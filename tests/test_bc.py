@@ -129,3 +129,25 @@ def test_sampling_evaluation_does_not_change_training(tmp_path, hopper_demo):
         assert len(rows) == (2 if eval_every == "0" else 5)  # header + final, or header + 3 + final
         weights.append(torch.load(os.path.join(run_dir, "bc_diffusion.cleanrl_model"), weights_only=False)["policy"])
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+
+
+@pytest.mark.parametrize("schedule", ["linear", "cosine"])
+def test_diffusion_schedules_end_in_noise_and_sample_the_data_at_the_scripts_T(schedule):
+    """At the script's own T, ᾱ_T ≈ 0 (sampling starts from N(0, I) for a reason), and DDPM and DDIM-10 with the
+    exact noise predictor of 1-d data a ~ N(0.3, 0.1²) reproduce its mean (the unscaled linear range, ᾱ_T =
+    0.36, gave 0.285 with DDIM-10). Their spread is not checked: with T = 100, DDPM's posterior variance and
+    DDIM's ten deterministic steps both under-disperse (std 0.05–0.09), whatever the schedule."""
+    args = bc_diffusion.Args(beta_schedule=schedule)
+    policy = bc_diffusion.DiffusionPolicy(1, 1, args)
+    assert policy.T == 100 and float(policy.alpha_bars[-1]) < 1e-3
+    mu, sd = 0.3, 0.1
+
+    def exact_noise(a_k, k, s):  # E[ε | a_k] for Gaussian data, by hand
+        ab = policy.alpha_bars[k][:, None]
+        return (1 - ab).sqrt() * (a_k - ab.sqrt() * mu) / (ab * sd ** 2 + 1 - ab)
+
+    policy.predict_noise = exact_noise
+    torch.manual_seed(0)
+    for steps in (None, 10):
+        a = policy.sample(torch.zeros(20_000, 1), num_steps=steps)
+        assert abs(float(a.mean()) - mu) < 0.005, (steps, float(a.mean()))
