@@ -85,6 +85,23 @@ def test_flow_deterministic_and_one_step_options(fitted):
     assert torch.isfinite(one_step).all() and one_step.shape == (500, 2)
 
 
+def test_flow_k_is_the_number_of_euler_steps(fitted):
+    """K = 1 (`--num-inference-steps 1`) is one Euler step from the noise, a0 + v(a0, 0 | s), computed by hand
+    here; K = 20 (the fitted policy's) gives other actions from the same noise."""
+    trained = fitted["flow"]
+    one_step = bc_flow.FlowPolicy(1, 2, bc_flow.Args(hidden_size=128, depth=3, num_inference_steps=1))
+    one_step.load_state_dict(trained.state_dict())
+    s = torch.full((300, 1), 0.5)
+    torch.manual_seed(3)
+    a0 = trained.noise_scale * torch.randn(300, 2)
+    with torch.no_grad():
+        by_hand = a0 + trained.velocity(a0, torch.zeros(300), s)
+    torch.manual_seed(3)
+    assert torch.allclose(one_step.sample(s), by_hand, atol=1e-6)
+    torch.manual_seed(3)
+    assert (trained.sample(s) - by_hand).abs().max() > 0.05
+
+
 @pytest.mark.parametrize("script", ["bc_flow.py", "bc_diffusion.py"])
 def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
     extra = ["--deterministic"] if script == "bc_flow.py" else ["--num-diffusion-steps", "20"]

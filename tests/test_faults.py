@@ -166,10 +166,10 @@ def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint
     """Observations turn NaN in the third iteration: the run stops in one line (not a traceback from
     torch.distributions) and keeps the checkpoint of the second, finite and trained."""
     monkeypatch.setenv("PYTHONPATH", os.path.dirname(os.path.abspath(__file__)))
-    import nan_env  # noqa: F401  (registers NanAfter-v0 here too, for the demonstrations)
+    import fake_envs  # noqa: F401  (registers NanAfter-v0 here too, for the demonstrations)
     demo = str(tmp_path / "nan_env.npz")
-    write_random_demos(demo, "nan_env:NanAfter-v0", num_episodes=2, max_steps=50)
-    proc = run_script("faopd_ppo.py", "--env-id", "nan_env:NanAfter-v0", "--demo-path", demo, *TINY, *FAST_TEACHER,
+    write_random_demos(demo, "fake_envs:NanAfter-v0", num_episodes=2, max_steps=50)
+    proc = run_script("faopd_ppo.py", "--env-id", "fake_envs:NanAfter-v0", "--demo-path", demo, *TINY, *FAST_TEACHER,
                       "--total-timesteps", "1024", "--eval-every", "0", "--no-norm-init-from-demos", cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
     message = last_line(proc.stderr)

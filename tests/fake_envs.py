@@ -1,0 +1,63 @@
+"""Small tasks for the behaviour tests, reachable from the scripts as `--env-id fake_envs:<Id>` with tests/ on
+PYTHONPATH: NanAfter-v0, whose simulator blows up (observations turn NaN after `after` steps in this process);
+ZeroReward-v0, whose true reward is always 0 (so that any value the critic learns came from the learned reward);
+InstantSuccess-v0, whose every episode succeeds at its first step (and ends there); TransientSuccess-v0, which
+reports success at its third step only and runs on (as gymnasium-robotics' own ids report is_success)."""
+
+import gymnasium as gym
+import numpy as np
+
+
+class NanAfter(gym.Env):
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float64)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    steps_taken = 0  # over every instance of the process: the vector env's and the evaluations'
+
+    def __init__(self, after=320):
+        self.after = after
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.np_random.normal(size=3), {}
+
+    def step(self, action):
+        NanAfter.steps_taken += 1
+        obs = np.full(3, np.nan) if NanAfter.steps_taken > self.after else self.np_random.normal(size=3)
+        return obs, float(-abs(action[0])), False, False, {}
+
+
+if "NanAfter-v0" not in gym.registry:
+    gym.register("NanAfter-v0", entry_point=NanAfter, max_episode_steps=50)
+
+
+class ZeroReward(gym.Env):
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float64)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.np_random.normal(size=3), {}
+
+    def step(self, action):
+        return self.np_random.normal(size=3), 0.0, False, False, {}
+
+
+class InstantSuccess(ZeroReward):
+    def step(self, action):
+        return self.np_random.normal(size=3), 1.0, True, False, {"success": True}
+
+
+class TransientSuccess(ZeroReward):
+    def reset(self, *, seed=None, options=None):
+        self.t = 0
+        return super().reset(seed=seed)
+
+    def step(self, action):
+        self.t += 1
+        return self.np_random.normal(size=3), 0.0, False, False, {"success": self.t == 3}
+
+
+for _id, _entry in (("ZeroReward-v0", ZeroReward), ("InstantSuccess-v0", InstantSuccess),
+                    ("TransientSuccess-v0", TransientSuccess)):
+    if _id not in gym.registry:
+        gym.register(_id, entry_point=_entry, max_episode_steps=50)

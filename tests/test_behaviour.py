@@ -1,0 +1,72 @@
+"""What the scripts are for, checked from outside: the learned reward is what PPO optimises, success is
+recorded, every GAIL variant is a different method, and bc_flow's K is the number of Euler steps it takes."""
+
+import csv
+import os
+
+import pytest
+import torch
+
+from conftest import TINY, run_dirs, run_script, scalar_series, write_random_demos
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+FAST = {"faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"],
+        "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"]}
+
+
+@pytest.fixture
+def fake_env_demos(tmp_path, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", HERE)
+    import fake_envs  # noqa: F401  (registers the tasks in this process too)
+
+    def demos(env_id):
+        path = str(tmp_path / f"{env_id.split(':')[1]}.npz")
+        write_random_demos(path, env_id, num_episodes=2, max_steps=50)
+        return path
+    return demos
+
+
+@pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"])
+def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, script):
+    """The task's true reward is 0 everywhere; the learned one (offset: r ≥ 0) is not. PPO's value targets (its
+    returns) are far from 0, so its critic's loss is large, only if they were made from the learned reward."""
+    env_id = "fake_envs:ZeroReward-v0"
+    proc = run_script(script, "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY, *FAST[script],
+                      "--total-timesteps", "512", "--eval-every", "0", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (folder,) = run_dirs(tmp_path)
+    assert max(scalar_series(folder, "charts/episodic_return")) == 0.0  # the true reward, for the record
+    assert min(scalar_series(folder, "teacher/reward_mean")) > 0.5
+    assert min(scalar_series(folder, "losses/value_loss")) > 1.0
+
+
+@pytest.mark.parametrize("env_id,length", [("fake_envs:InstantSuccess-v0", "1.0000"),
+                                            ("fake_envs:TransientSuccess-v0", "50.0000")])
+def test_success_is_recorded(tmp_path, fake_env_demos, env_id, length):
+    """An episode that succeeds counts, whether its success ends it or comes in passing."""
+    proc = run_script("faopd_ppo.py", "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY,
+                      *FAST["faopd_ppo.py"], "--total-timesteps", "256", "--eval-every", "128", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (folder,) = run_dirs(tmp_path)
+    rows = list(csv.DictReader(open(os.path.join(folder, "eval.csv"))))
+    assert [(r["success_rate"], r["sampled_success_rate"], r["length_mean"]) for r in rows] == \
+        [("1.0000", "1.0000", length)] * 2
+    if env_id.endswith("InstantSuccess-v0"):  # training episodes: success recorded at their end
+        assert scalar_series(folder, "charts/success") and min(scalar_series(folder, "charts/success")) == 1.0
+
+
+def test_gail_variants_are_different_methods(tmp_path, hopper_demo):
+    """Each variant's discriminator has its own parts, and GAIL and WAIL (the same network) train differently."""
+    parts = {"gail": {"f"}, "wail": {"f"}, "vail": {"encoder", "head"}, "airl": {"g", "h"}}
+    losses = {}
+    for variant, expected in parts.items():
+        cwd = tmp_path / variant
+        cwd.mkdir()
+        proc = run_script("gail_ppo.py", "--variant", variant, "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
+                          *TINY, "--total-timesteps", "256", "--eval-every", "0", "--disc-epochs", "2", cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (folder,) = run_dirs(cwd)
+        disc = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)["disc"]
+        assert {key.split(".")[0] for key in disc} == expected, variant
+        losses[variant] = scalar_series(folder, "teacher/loss")
+    assert losses["gail"] != losses["wail"]
