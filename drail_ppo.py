@@ -740,9 +740,6 @@ if __name__ == "__main__":
     signal.signal(signal.SIGINT, on_signal)
     # <<< shared: checkpointing
 
-    def extra_policy_loss(mb_inds):
-        return 0.0
-
     # >>> shared: ppo-start
     start_time, time_outside_training = time.time(), 0.0
     steps_at_start, sps = global_step, resume_state["sps"] if resume_state else 0
@@ -917,7 +914,8 @@ if __name__ == "__main__":
                         v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
                     entropy_loss = entropy.mean()
                     loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
-                    loss = loss + extra_policy_loss(mb_inds)
+                    # <<< shared: ppo-update
+                    # >>> shared: ppo-step
                     if not torch.isfinite(loss):
                         stop(f"error: PPO loss is {loss.item()} at step {global_step}")
                     optimizer.zero_grad()
@@ -932,7 +930,7 @@ if __name__ == "__main__":
             y_pred, y_true = b_values.numpy(), b_returns.numpy()
             var_y = np.var(y_true)
             explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
-            # <<< shared: ppo-update
+            # <<< shared: ppo-step
 
             # >>> shared: iteration-logging
             writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)

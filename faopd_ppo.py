@@ -872,7 +872,7 @@ if __name__ == "__main__":
     signal.signal(signal.SIGINT, on_signal)
     # <<< shared: checkpointing
 
-    def extra_policy_loss(mb_inds):
+    def action_distillation_loss(mb_inds):
         """β · ‖a − a_G‖² (paper Eq. policy_obj), a_G detached; a = μ_φ(s) (`--ad-action mean`) or the
         reparameterised sample a_π = μ + σ·ε (`sample`: ∂ reaches σ too)."""
         if args.beta == 0:
@@ -1091,7 +1091,9 @@ if __name__ == "__main__":
                         v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
                     entropy_loss = entropy.mean()
                     loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
-                    loss = loss + extra_policy_loss(mb_inds)
+                    # <<< shared: ppo-update
+                    loss = loss + action_distillation_loss(mb_inds)  # β ‖a − a_G‖², Eq. policy_obj
+                    # >>> shared: ppo-step
                     if not torch.isfinite(loss):
                         stop(f"error: PPO loss is {loss.item()} at step {global_step}")
                     optimizer.zero_grad()
@@ -1106,7 +1108,7 @@ if __name__ == "__main__":
             y_pred, y_true = b_values.numpy(), b_returns.numpy()
             var_y = np.var(y_true)
             explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
-            # <<< shared: ppo-update
+            # <<< shared: ppo-step
 
             if ad_losses:
                 writer.add_scalar("losses/action_distillation", np.mean(ad_losses), global_step)
