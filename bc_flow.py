@@ -52,7 +52,7 @@ class Args:
     wandb_entity: Optional[str] = None
     """the entity (team) of wandb's project"""
     capture_video: bool = False
-    """whether to capture videos of the agent performances (check out `videos` folder); needs moviepy"""
+    """record videos under `videos/{run}/`: the training episodes of env 0 (BC: its final evaluation's, env 0)"""
     save_model: bool = False
     """whether to save the final model (with its observation normaliser) into the run folder"""
     eval_checkpoint: Optional[str] = None
@@ -173,10 +173,11 @@ def load_demonstrations(path, envs, args):
 # <<< shared: demonstrations
 
 # >>> shared: evaluation
-def evaluate(act, args, num_episodes, seed):
+def evaluate(act, args, num_episodes, seed, video=None):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
-    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths."""
-    envs = make_vector_env(args, num_episodes, "eval")
+    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths.
+    With `video` (a run name), the first episode is recorded under videos/{video}/."""
+    envs = make_vector_env(args, num_episodes, video or "eval", capture_video=video is not None)
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
     returns, successes, lengths = np.zeros(num_episodes), np.zeros(num_episodes), np.zeros(num_episodes)
@@ -420,7 +421,7 @@ if __name__ == "__main__":
         with open(eval_csv, "w") as f:
             f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
 
-    def evaluate_and_log(act, global_step, act_sampled=None):
+    def evaluate_and_log(act, global_step, act_sampled=None, video=None):
         """Evaluation episodes of the deployed policy `act` and, if given, of the sampling policy `act_sampled`
         (the same episodes' seeds) → eval/*, a row of eval.csv; returns the row as a dict."""
         summary = {}
@@ -428,7 +429,8 @@ if __name__ == "__main__":
             if policy is None:
                 continue
             with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
-                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000)
+                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000,
+                                                       video=video if policy is act else None)
             summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
                             f"{prefix}success_rate": float(successes.mean()),
                             f"{prefix}length_mean": float(lengths.mean())})
@@ -527,7 +529,7 @@ if __name__ == "__main__":
     except KeyboardInterrupt:
         stop("interrupted")
 
-    ev = evaluate_and_log(agent.act, global_step)
+    ev = evaluate_and_log(agent.act, global_step, video=run_name if args.capture_video else None)
     latencies = action_latencies(agent.act, expert_obs[:1].numpy(), args.latency_batch)
     for key, value in latencies.items():
         writer.add_scalar(f"charts/{key}", value, global_step)

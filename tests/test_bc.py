@@ -168,3 +168,13 @@ def test_diffusion_schedules_end_in_noise_and_sample_the_data_at_the_scripts_T(s
     for steps in (None, 10):
         a = policy.sample(torch.zeros(20_000, 1), num_steps=steps)
         assert abs(float(a.mean()) - mu) < 0.005, (steps, float(a.mean()))
+
+
+def test_capture_video_records_the_final_evaluation(tmp_path, hopper_demo):
+    proc = run_script("bc_flow.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, "--num-gradient-steps", "200",
+                      "--eval-every", "0", "--eval-episodes", "2", "--capture-video", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (video_dir,) = os.listdir(tmp_path / "videos")
+    assert video_dir == os.path.basename(run_dirs(tmp_path)[0])
+    videos = [f for f in os.listdir(tmp_path / "videos" / video_dir) if f.endswith(".mp4")]
+    assert videos and os.path.getsize(tmp_path / "videos" / video_dir / videos[0]) > 1000
