@@ -19,7 +19,8 @@ TASKS = {
     "faopd_envs:FetchPick-v0": {"steps": 200_704, "skip": ["fa-opd-offset", "fa-opd-du30", "fa-opd-adboth",
                                                                       "fa-opd-noclip", "fa-opd-vclip",
                                                                       "fa-opd-adboth-freeze", "fa-opd-freeze",
-                                                                      "fa-opd-adboth5", "fa-opd-du30-5"]},
+                                                                      "fa-opd-adboth5", "fa-opd-du30-5", "fa-opd-du30-37",
+                                                                      "fa-opd-adboth37"]},
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py --init-logstd 0 --norm-obs-until 1.0 --reward-offset 0",
@@ -47,6 +48,9 @@ ALGORITHMS = {
     "fa-opd-adboth5": "faopd_ppo.py --init-logstd 0 --ad-states both",
     # a weaker teacher with the offset
     "fa-opd-du30-5": "faopd_ppo.py --init-logstd 0 --disc-updates 30",
+    # round 3, from the defaults with σ0 = 0.37: a weaker teacher; AD at DAgger's aggregate
+    "fa-opd-du30-37": "faopd_ppo.py --disc-updates 30",
+    "fa-opd-adboth37": "faopd_ppo.py --ad-states both",
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
