@@ -51,6 +51,14 @@ ALGORITHMS = {
     # round 3, from the defaults with σ0 = 0.37: a weaker teacher; AD at DAgger's aggregate
     "fa-opd-du30-37": "faopd_ppo.py --disc-updates 30",
     "fa-opd-adboth37": "faopd_ppo.py --ad-states both",
+    # the AD term per action dimension (mean, not the paper's sum): at β = 2, and at the reference's 0.5
+    "fa-opd-admean": "faopd_ppo.py --ad-reduction mean",
+    "fa-opd-adref": "faopd_ppo.py --ad-reduction mean --beta 0.5",
 }
+ROUND_3 = ("fa-opd-du30-37", "fa-opd-adboth37", "fa-opd-admean", "fa-opd-adref")
+# Hand-rotate and Ant-goal (20 and 8 action dimensions), where the summed AD term broke the trust region: only
+# round 3, at half the cpu budgets
+for _task, _steps in (("faopd_envs:HandRotate-v0", 149_504), ("faopd_envs:AntGoal-v0", 249_856)):
+    TASKS[_task] = {"steps": _steps, "skip": [name for name in ALGORITHMS if name not in ROUND_3]}
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
