@@ -176,7 +176,7 @@ def load_demonstrations(path, envs, args):
 def evaluate(act, args, num_episodes, seed, video=None):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
     maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths.
-    With `video` (a run name), the first episode is recorded under videos/{video}/."""
+    With `video` (a run name), env 0's episodes are recorded under videos/{video}/."""
     envs = make_vector_env(args, num_episodes, video or "eval", capture_video=video is not None)
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
@@ -504,30 +504,27 @@ if __name__ == "__main__":
     # <<< shared: start-or-resume
     # >>> shared: bc-train
     states = agent.normalize(expert_obs)
-    try:
-        for global_step in range(global_step + 1, args.num_gradient_steps + 1):
-            idx = torch.randint(len(states), (args.batch_size,))
-            loss = agent.loss(states[idx], expert_actions[idx])
-            if not torch.isfinite(loss):
-                stop(f"error: behaviour-cloning loss is {loss.item()} at gradient step {global_step}")
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            if global_step % 1000 == 0:
-                writer.add_scalar("losses/bc_loss", loss.item(), global_step)
-                writer.add_scalar("charts/gradient_steps_per_second",
-                                  (global_step - steps_at_start) / (time.time() - start_time), global_step)
-                save_checkpoint(global_step)
-                if sys.stdout.isatty() or global_step % 5000 == 0:  # a log file gets fewer lines
-                    rate = (global_step - steps_at_start) / (time.time() - start_time)
-                    print(f"gradient step {global_step:,} of {args.num_gradient_steps:,}, loss {loss.item():.4f}, "
-                          f"≈ {(args.num_gradient_steps - global_step) / rate / 60:.1f} min left", flush=True)
-            if args.eval_every and global_step % args.eval_every == 0 and global_step < args.num_gradient_steps:
-                ev = evaluate_and_log(agent.act, global_step)
-                print(f"gradient step {global_step}: eval return {ev['return_mean']:.1f} ± "
-                      f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}", flush=True)
-    except KeyboardInterrupt:
-        stop("interrupted")
+    for global_step in range(global_step + 1, args.num_gradient_steps + 1):
+        idx = torch.randint(len(states), (args.batch_size,))
+        loss = agent.loss(states[idx], expert_actions[idx])
+        if not torch.isfinite(loss):
+            stop(f"error: behaviour-cloning loss is {loss.item()} at gradient step {global_step}")
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if global_step % 1000 == 0:
+            writer.add_scalar("losses/bc_loss", loss.item(), global_step)
+            writer.add_scalar("charts/gradient_steps_per_second",
+                              (global_step - steps_at_start) / (time.time() - start_time), global_step)
+            save_checkpoint(global_step)
+            if sys.stdout.isatty() or global_step % 5000 == 0:  # a log file gets fewer lines
+                rate = (global_step - steps_at_start) / (time.time() - start_time)
+                print(f"gradient step {global_step:,} of {args.num_gradient_steps:,}, loss {loss.item():.4f}, "
+                      f"≈ {(args.num_gradient_steps - global_step) / rate / 60:.1f} min left", flush=True)
+        if args.eval_every and global_step % args.eval_every == 0 and global_step < args.num_gradient_steps:
+            ev = evaluate_and_log(agent.act, global_step)
+            print(f"gradient step {global_step}: eval return {ev['return_mean']:.1f} ± "
+                  f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}", flush=True)
 
     ev = evaluate_and_log(agent.act, global_step, video=run_name if args.capture_video else None)
     latencies = action_latencies(agent.act, expert_obs[:1].numpy(), args.latency_batch)

@@ -265,7 +265,7 @@ def load_demonstrations(path, envs, args):
 def evaluate(act, args, num_episodes, seed, video=None):
     """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
     maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths.
-    With `video` (a run name), the first episode is recorded under videos/{video}/."""
+    With `video` (a run name), env 0's episodes are recorded under videos/{video}/."""
     envs = make_vector_env(args, num_episodes, video or "eval", capture_video=video is not None)
     low, high = envs.single_action_space.low, envs.single_action_space.high
     obs, _ = envs.reset(seed=seed)
@@ -798,218 +798,215 @@ if __name__ == "__main__":
     # >>> shared: rollout
     next_obs_raw, _ = envs.reset(seed=args.seed + global_step)
     iteration = start_iteration
-    try:
-        for iteration in range(start_iteration, args.num_iterations + 1):
-            if args.anneal_lr:
-                frac = 1.0 - (iteration - 1.0) / args.num_iterations
-                optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+    for iteration in range(start_iteration, args.num_iterations + 1):
+        if args.anneal_lr:
+            frac = 1.0 - (iteration - 1.0) / args.num_iterations
+            optimizer.param_groups[0]["lr"] = frac * args.learning_rate
 
-            for step in range(0, args.num_steps):
-                global_step += args.num_envs
-                if args.norm_obs and global_step <= args.norm_obs_until * args.total_timesteps:
-                    agent.obs_rms.update(next_obs_raw)
-                raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
-                obs[step] = agent.normalize(next_obs_raw)
-                with torch.no_grad():
-                    action, logprob, _, value = agent.get_action_and_value(obs[step])
-                    values[step] = value.flatten()
-                actions[step], logprobs[step] = action, logprob
-                env_action = np.clip(action.numpy(), action_low, action_high)
-                env_actions[step] = torch.as_tensor(env_action)
-                next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
-                rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
-                ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
-                terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
-                truncation_bootstrap[step] = 0.0
-                real_next_obs = next_obs_raw.copy()  # with a finished episode's true last observation
-                if "final_obs" in infos:
-                    done_envs = np.nonzero(infos["_final_obs"])[0]
-                    real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
-                    # Bootstrap on truncation, not on termination: V of the true last observation.
-                    cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
-                    if len(cut) and not args.timeout_terminal:
-                        with torch.no_grad():
-                            final_value = agent.get_value(agent.normalize(real_next_obs[cut])).flatten()
-                        truncation_bootstrap[step, cut] = args.gamma * final_value
-                    fi = infos["final_info"]
-                    for i in np.nonzero(fi.get("_episode", []))[0]:
-                        writer.add_scalar("charts/episodic_return", fi["episode"]["r"][i], global_step)
-                        recent_returns.append(float(fi["episode"]["r"][i]))
-                        writer.add_scalar("charts/episodic_length", fi["episode"]["l"][i], global_step)
-                    for key in ("success", "is_success"):
-                        for i in np.nonzero(fi.get("_" + key, []))[0]:
-                            writer.add_scalar("charts/success", float(fi[key][i]), global_step)
-                raw_next_obs[step] = torch.as_tensor(real_next_obs, dtype=torch.float32)
-            # <<< shared: rollout
-
-            # --- discriminator: update, then the rollout's reward ---------------------------------------
-            disc_start = time.time()
-            rollout_pairs = (agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim),
-                             agent.normalize(raw_next_obs.reshape(-1, obs_dim)), terms.reshape(-1))
-            num_agent_terminations = int(terms.sum()) if args.absorbing else 0
-            if (iteration - 1) % args.reward_update_freq == 0:
-                # Expert states go through the student's normaliser, without updating it.
-                expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,
-                                                   agent.normalize(expert_next_obs), expert_terms,
-                                                   num_expert_terminations)
-                agent_pairs = discriminator_pairs(*rollout_pairs, num_agent_terminations)
-                n_expert, n_agent = len(expert_pairs[0]), len(agent_pairs[0])
-                mb = min(args.disc_batch_size, n_expert, n_agent)  # equal sizes: WAIL interpolates pairs
-                for _ in range(args.disc_epochs):
-                    perm_e, perm_a = torch.randperm(n_expert), torch.randperm(n_agent)
-                    for j in range(min(n_expert, n_agent) // mb):
-                        sl = slice(j * mb, (j + 1) * mb)
-                        d_loss, d_stats = discriminator_loss(disc, agent, [x[perm_e[sl]] for x in expert_pairs],
-                                                             [x[perm_a[sl]] for x in agent_pairs], args, vail_beta)
-                        if not torch.isfinite(d_loss):
-                            stop(f"error: discriminator loss is {d_loss.item()} at step {global_step}")
-                        disc_optimizer.zero_grad()
-                        d_loss.backward()
-                        disc_optimizer.step()
-                        if args.variant == "vail":
-                            vail_beta = vail_beta_update(vail_beta, d_stats["kl"], args)
-                for key, value in d_stats.items():
-                    writer.add_scalar(f"teacher/{key}", value, global_step)
-                writer.add_scalar("teacher/loss", d_loss.item(), global_step)
-                if args.variant == "vail":
-                    writer.add_scalar("teacher/vail_beta", vail_beta, global_step)
-            # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
-            # is after its update.
+        for step in range(0, args.num_steps):
+            global_step += args.num_envs
+            if args.norm_obs and global_step <= args.norm_obs_until * args.total_timesteps:
+                agent.obs_rms.update(next_obs_raw)
+            raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
+            obs[step] = agent.normalize(next_obs_raw)
             with torch.no_grad():
-                logit = reward_logit(disc, agent, *discriminator_pairs(*rollout_pairs, 1), args)
-            # >>> shared: learned-reward
-            # `logit`: the rollout's pairs, then the absorbing pair (last row).
-            learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
-            learned_reward = learned_reward + args.reward_offset
-            learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
-            clip_binds = (logit[:-1].abs() >= args.logit_clip).float().mean().item() if args.logit_clip > 0 else 0.0
-            writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
-            writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
-            writer.add_scalar("teacher/logit_clip_fraction", clip_binds, global_step)
-            rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
-            if args.absorbing:
-                # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
-                # beyond the terminal step's own reward (DAC).
-                writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
-                rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
-            # <<< shared: learned-reward
-            # >>> shared: reward-scaling
-            if args.reward_norm:
-                for step in range(args.num_steps):
-                    discounted_return = discounted_return * args.gamma + rewards[step].numpy()
-                    return_rms.update(discounted_return)
-                    discounted_return *= 1.0 - ends[step].numpy()
-                rewards /= torch.sqrt(return_rms.var.float() + 1e-8)
-            if args.reward_clip > 0:
-                rewards.clamp_(-args.reward_clip, args.reward_clip)
-            # <<< shared: reward-scaling
-            writer.add_scalar("teacher/seconds_per_iteration", time.time() - disc_start, global_step)
-
-            # >>> shared: gae
-            with torch.no_grad():
-                next_value = agent.get_value(agent.normalize(next_obs_raw)).reshape(1, -1)
-                advantages = torch.zeros_like(rewards)
-                lastgaelam = 0
-                for t in reversed(range(args.num_steps)):
-                    nextvalues = next_value if t == args.num_steps - 1 else values[t + 1]
-                    nextnonterminal = 1.0 - ends[t]
-                    delta = (rewards[t] + truncation_bootstrap[t] + args.gamma * nextvalues * nextnonterminal
-                             - values[t])
-                    advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
-                returns = advantages + values
-
-            b_obs = obs.reshape((-1, obs_dim))
-            b_logprobs = logprobs.reshape(-1)
-            b_actions = actions.reshape((-1, act_dim))
-            b_advantages = advantages.reshape(-1)
-            b_returns = returns.reshape(-1)
-            b_values = values.reshape(-1)
-            # <<< shared: gae
-
-            # >>> shared: ppo-update
-            b_inds = np.arange(args.batch_size)
-            clipfracs = []
-            for epoch in range(args.update_epochs):
-                np.random.shuffle(b_inds)
-                for start in range(0, args.batch_size, args.minibatch_size):
-                    mb_inds = b_inds[start:start + args.minibatch_size]
-                    _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
-                    logratio = newlogprob - b_logprobs[mb_inds]
-                    ratio = logratio.exp()
+                action, logprob, _, value = agent.get_action_and_value(obs[step])
+                values[step] = value.flatten()
+            actions[step], logprobs[step] = action, logprob
+            env_action = np.clip(action.numpy(), action_low, action_high)
+            env_actions[step] = torch.as_tensor(env_action)
+            next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
+            rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
+            ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
+            terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
+            truncation_bootstrap[step] = 0.0
+            real_next_obs = next_obs_raw.copy()  # with a finished episode's true last observation
+            if "final_obs" in infos:
+                done_envs = np.nonzero(infos["_final_obs"])[0]
+                real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
+                # Bootstrap on truncation, not on termination: V of the true last observation.
+                cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
+                if len(cut) and not args.timeout_terminal:
                     with torch.no_grad():
-                        old_approx_kl = (-logratio).mean()
-                        approx_kl = ((ratio - 1) - logratio).mean()
-                        clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
-                    mb_advantages = b_advantages[mb_inds]
-                    if args.norm_adv:
-                        mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
-                    pg_loss1 = -mb_advantages * ratio
-                    pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
-                    pg_loss = torch.max(pg_loss1, pg_loss2).mean()
-                    newvalue = newvalue.view(-1)
-                    if args.clip_vloss:
-                        v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
-                        v_clipped = b_values[mb_inds] + torch.clamp(newvalue - b_values[mb_inds],
-                                                                    -args.clip_coef, args.clip_coef)
-                        v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
-                        v_loss = 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
-                    else:
-                        v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
-                    entropy_loss = entropy.mean()
-                    loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
-                    # <<< shared: ppo-update
-                    # >>> shared: ppo-step
-                    if not torch.isfinite(loss):
-                        stop(f"error: PPO loss is {loss.item()} at step {global_step}")
-                    optimizer.zero_grad()
-                    loss.backward()
-                    nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
-                    optimizer.step()
-                if args.target_kl is not None and approx_kl > args.target_kl:
-                    break
-            if not all(torch.isfinite(p).all() for p in agent.parameters()):  # before Normal() raises on them
-                stop(f"error: the student's weights diverged (inf or NaN) at step {global_step}")
+                        final_value = agent.get_value(agent.normalize(real_next_obs[cut])).flatten()
+                    truncation_bootstrap[step, cut] = args.gamma * final_value
+                fi = infos["final_info"]
+                for i in np.nonzero(fi.get("_episode", []))[0]:
+                    writer.add_scalar("charts/episodic_return", fi["episode"]["r"][i], global_step)
+                    recent_returns.append(float(fi["episode"]["r"][i]))
+                    writer.add_scalar("charts/episodic_length", fi["episode"]["l"][i], global_step)
+                for key in ("success", "is_success"):
+                    for i in np.nonzero(fi.get("_" + key, []))[0]:
+                        writer.add_scalar("charts/success", float(fi[key][i]), global_step)
+            raw_next_obs[step] = torch.as_tensor(real_next_obs, dtype=torch.float32)
+        # <<< shared: rollout
 
-            y_pred, y_true = b_values.numpy(), b_returns.numpy()
-            var_y = np.var(y_true)
-            explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
-            # <<< shared: ppo-step
+        # --- discriminator: update, then the rollout's reward ---------------------------------------
+        disc_start = time.time()
+        rollout_pairs = (agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim),
+                         agent.normalize(raw_next_obs.reshape(-1, obs_dim)), terms.reshape(-1))
+        num_agent_terminations = int(terms.sum()) if args.absorbing else 0
+        if (iteration - 1) % args.reward_update_freq == 0:
+            # Expert states go through the student's normaliser, without updating it.
+            expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,
+                                               agent.normalize(expert_next_obs), expert_terms,
+                                               num_expert_terminations)
+            agent_pairs = discriminator_pairs(*rollout_pairs, num_agent_terminations)
+            n_expert, n_agent = len(expert_pairs[0]), len(agent_pairs[0])
+            mb = min(args.disc_batch_size, n_expert, n_agent)  # equal sizes: WAIL interpolates pairs
+            for _ in range(args.disc_epochs):
+                perm_e, perm_a = torch.randperm(n_expert), torch.randperm(n_agent)
+                for j in range(min(n_expert, n_agent) // mb):
+                    sl = slice(j * mb, (j + 1) * mb)
+                    d_loss, d_stats = discriminator_loss(disc, agent, [x[perm_e[sl]] for x in expert_pairs],
+                                                         [x[perm_a[sl]] for x in agent_pairs], args, vail_beta)
+                    if not torch.isfinite(d_loss):
+                        stop(f"error: discriminator loss is {d_loss.item()} at step {global_step}")
+                    disc_optimizer.zero_grad()
+                    d_loss.backward()
+                    disc_optimizer.step()
+                    if args.variant == "vail":
+                        vail_beta = vail_beta_update(vail_beta, d_stats["kl"], args)
+            for key, value in d_stats.items():
+                writer.add_scalar(f"teacher/{key}", value, global_step)
+            writer.add_scalar("teacher/loss", d_loss.item(), global_step)
+            if args.variant == "vail":
+                writer.add_scalar("teacher/vail_beta", vail_beta, global_step)
+        # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
+        # is after its update.
+        with torch.no_grad():
+            logit = reward_logit(disc, agent, *discriminator_pairs(*rollout_pairs, 1), args)
+        # >>> shared: learned-reward
+        # `logit`: the rollout's pairs, then the absorbing pair (last row).
+        learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
+        learned_reward = learned_reward + args.reward_offset
+        learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
+        clip_binds = (logit[:-1].abs() >= args.logit_clip).float().mean().item() if args.logit_clip > 0 else 0.0
+        writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
+        writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
+        writer.add_scalar("teacher/logit_clip_fraction", clip_binds, global_step)
+        rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
+        if args.absorbing:
+            # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
+            # beyond the terminal step's own reward (DAC).
+            writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
+            rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
+        # <<< shared: learned-reward
+        # >>> shared: reward-scaling
+        if args.reward_norm:
+            for step in range(args.num_steps):
+                discounted_return = discounted_return * args.gamma + rewards[step].numpy()
+                return_rms.update(discounted_return)
+                discounted_return *= 1.0 - ends[step].numpy()
+            rewards /= torch.sqrt(return_rms.var.float() + 1e-8)
+        if args.reward_clip > 0:
+            rewards.clamp_(-args.reward_clip, args.reward_clip)
+        # <<< shared: reward-scaling
+        writer.add_scalar("teacher/seconds_per_iteration", time.time() - disc_start, global_step)
 
-            # >>> shared: iteration-logging
-            writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
-            writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
-            writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
-            writer.add_scalar("losses/entropy", entropy_loss.item(), global_step)
-            writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
-            writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
-            writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
-            writer.add_scalar("losses/explained_variance", explained_var, global_step)
-            sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
-            writer.add_scalar("charts/SPS", sps, global_step)
-            if (iteration - start_iteration) % progress_every == 0:
-                minutes_left = (time.time() - start_time) / (iteration - start_iteration + 1) / 60 * (
-                    args.num_iterations - iteration)
-                episodes = f"{np.mean(recent_returns):.1f}" if recent_returns else "–"
-                print(f"step {global_step:,} of {args.num_iterations * args.batch_size:,}, SPS {sps}, training "
-                      f"episodes' return {episodes}, ≈ {minutes_left:.1f} min left", flush=True)
-                recent_returns.clear()
+        # >>> shared: gae
+        with torch.no_grad():
+            next_value = agent.get_value(agent.normalize(next_obs_raw)).reshape(1, -1)
+            advantages = torch.zeros_like(rewards)
+            lastgaelam = 0
+            for t in reversed(range(args.num_steps)):
+                nextvalues = next_value if t == args.num_steps - 1 else values[t + 1]
+                nextnonterminal = 1.0 - ends[t]
+                delta = (rewards[t] + truncation_bootstrap[t] + args.gamma * nextvalues * nextnonterminal
+                         - values[t])
+                advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+            returns = advantages + values
 
-            last_iteration = iteration == args.num_iterations
-            if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
-                    and not last_iteration):
-                eval_start = time.time()
-                ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
-                                      act_sampled=lambda o: agent.act(o, True))
-                print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
-                      f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
-                      f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
-                if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
-                    best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
-                    save_model(best_path, agent, args, score=best_eval_score)
-                time_outside_training += time.time() - eval_start
-            save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
-    except KeyboardInterrupt:
-        stop("interrupted")
+        b_obs = obs.reshape((-1, obs_dim))
+        b_logprobs = logprobs.reshape(-1)
+        b_actions = actions.reshape((-1, act_dim))
+        b_advantages = advantages.reshape(-1)
+        b_returns = returns.reshape(-1)
+        b_values = values.reshape(-1)
+        # <<< shared: gae
+
+        # >>> shared: ppo-update
+        b_inds = np.arange(args.batch_size)
+        clipfracs = []
+        for epoch in range(args.update_epochs):
+            np.random.shuffle(b_inds)
+            for start in range(0, args.batch_size, args.minibatch_size):
+                mb_inds = b_inds[start:start + args.minibatch_size]
+                _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
+                logratio = newlogprob - b_logprobs[mb_inds]
+                ratio = logratio.exp()
+                with torch.no_grad():
+                    old_approx_kl = (-logratio).mean()
+                    approx_kl = ((ratio - 1) - logratio).mean()
+                    clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                mb_advantages = b_advantages[mb_inds]
+                if args.norm_adv:
+                    mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+                pg_loss1 = -mb_advantages * ratio
+                pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                newvalue = newvalue.view(-1)
+                if args.clip_vloss:
+                    v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
+                    v_clipped = b_values[mb_inds] + torch.clamp(newvalue - b_values[mb_inds],
+                                                                -args.clip_coef, args.clip_coef)
+                    v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
+                    v_loss = 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
+                else:
+                    v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+                entropy_loss = entropy.mean()
+                loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                # <<< shared: ppo-update
+                # >>> shared: ppo-step
+                if not torch.isfinite(loss):
+                    stop(f"error: PPO loss is {loss.item()} at step {global_step}")
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                optimizer.step()
+            if args.target_kl is not None and approx_kl > args.target_kl:
+                break
+        if not all(torch.isfinite(p).all() for p in agent.parameters()):  # before they act or are checkpointed
+            stop(f"error: the student's weights diverged (inf or NaN) at step {global_step}")
+
+        y_pred, y_true = b_values.numpy(), b_returns.numpy()
+        var_y = np.var(y_true)
+        explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+        # <<< shared: ppo-step
+
+        # >>> shared: iteration-logging
+        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+        writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
+        writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
+        writer.add_scalar("losses/entropy", entropy_loss.item(), global_step)
+        writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+        writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+        writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
+        writer.add_scalar("charts/SPS", sps, global_step)
+        if (iteration - start_iteration) % progress_every == 0:
+            minutes_left = (time.time() - start_time) / (iteration - start_iteration + 1) / 60 * (
+                args.num_iterations - iteration)
+            episodes = f"{np.mean(recent_returns):.1f}" if recent_returns else "–"
+            print(f"step {global_step:,} of {args.num_iterations * args.batch_size:,}, SPS {sps}, training "
+                  f"episodes' return {episodes}, ≈ {minutes_left:.1f} min left", flush=True)
+            recent_returns.clear()
+
+        last_iteration = iteration == args.num_iterations
+        if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
+                and not last_iteration):
+            eval_start = time.time()
+            ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                                  act_sampled=lambda o: agent.act(o, True))
+            print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
+                  f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+                  f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
+            if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
+                best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
+                save_model(best_path, agent, args, score=best_eval_score)
+            time_outside_training += time.time() - eval_start
+        save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
 
     ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
                           act_sampled=lambda o: agent.act(o, True))
