@@ -66,8 +66,6 @@ class Args:
     """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     eval_episodes: int = 10
     """number of evaluation episodes (fresh episodes on separate envs)"""
-    latency_batch: int = 32
-    """batch size N of the batch-N action-latency measurement written to final.json (batch 1 always)"""
     # <<< shared: args-plumbing
     # --- behaviour cloning ----------------------------------------------------------------------------------
     num_gradient_steps: int = 50_000
@@ -197,23 +195,6 @@ def evaluate(act, args, num_episodes, seed, video=None):
     return returns, successes, lengths
 # <<< shared: evaluation
 
-# >>> shared: latency
-def action_latencies(act, raw_obs, batch):
-    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
-    out = {}
-    for n in (1, batch):
-        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
-        act(obs)  # warm-up
-        times = []
-        for _ in range(50):
-            start = time.perf_counter()
-            act(obs)
-            times.append(time.perf_counter() - start)
-        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
-    return out
-# <<< shared: latency
-
-
 # >>> shared: resume
 # Flags that may differ on --resume (where the output goes, how long to run); every other one must match.
 RESUME_MAY_CHANGE = {"resume", "track", "wandb_project_name", "wandb_entity", "num_threads", "cuda", "save_model",
@@ -290,7 +271,7 @@ def check_flags(args, rules):
 
 def check_args(args):
     check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth time_embed_dim num_diffusion_steps "
-                              "eval_episodes num_threads latency_batch",
+                              "eval_episodes num_threads",
                        "≥ 0": "eval_every num_inference_steps clip_sample", "> 0": "learning_rate"})
 
 
@@ -561,18 +542,13 @@ if __name__ == "__main__":
                   f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}", flush=True)
 
     ev = evaluate_and_log(agent.act, global_step, video=run_name if args.capture_video else None)
-    latencies = action_latencies(agent.act, expert_obs[:1].numpy(), args.latency_batch)
-    for key, value in latencies.items():
-        writer.add_scalar(f"charts/{key}", value, global_step)
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": 0,
-             "gradient_steps": global_step, **ev, "wall_s": previous_wall_s + time.time() - start_time,
-             **latencies}
+             "gradient_steps": global_step, **ev, "wall_s": previous_wall_s + time.time() - start_time}
     with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
     os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± "
-          f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}; action latency "
-          + ", ".join(f"{k[len('latency_ms_'):]} {v:.2f} ms" for k, v in latencies.items()))
+          f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}")
     save_checkpoint(global_step)
     if args.save_model:
         model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")

@@ -121,8 +121,6 @@ class Args:
     """(mppi) λ of the exponential weighting of the sequences' costs (HandRotate 0.05, AntGoal 0.1)"""
     mppi_knots: int = 0
     """(mppi) noise drawn at this many knots and interpolated over the horizon (0: per step; AntGoal 4)"""
-    latency_batch: int = 32
-    """(PPO) batch size N of the batch-N action-latency measurement in final.json"""
     expert_dir: str = "experts"
     """folder for the expert checkpoints (`{expert_dir}/{env}/expert.pt`)"""
     resume: Optional[str] = None
@@ -312,23 +310,6 @@ def evaluate(act, args, num_episodes, seed, video=None):
     envs.close()
     return returns, successes, lengths
 # <<< shared: evaluation
-
-
-# >>> shared: latency
-def action_latencies(act, raw_obs, batch):
-    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
-    out = {}
-    for n in (1, batch):
-        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
-        act(obs)  # warm-up
-        times = []
-        for _ in range(50):
-            start = time.perf_counter()
-            act(obs)
-            times.append(time.perf_counter() - start)
-        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
-    return out
-# <<< shared: latency
 
 
 # >>> shared: resume
@@ -981,7 +962,6 @@ def train_ppo(args, envs, run_name, expert_path):
     env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
-    raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
     ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
     terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
     truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
@@ -1092,7 +1072,6 @@ def train_ppo(args, envs, run_name, expert_path):
                 for key in ("success", "is_success"):
                     for i in np.nonzero(fi.get("_" + key, []))[0]:
                         writer.add_scalar("charts/success", float(fi[key][i]), global_step)
-            raw_next_obs[step] = torch.as_tensor(real_next_obs, dtype=torch.float32)
         # <<< shared: rollout
 
         # >>> shared: reward-scaling
@@ -1213,8 +1192,7 @@ def train_ppo(args, envs, run_name, expert_path):
     ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
                           act_sampled=lambda o: agent.act(o, True))
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
-             **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time,
-             **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
+             **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time}
     with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
     os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not

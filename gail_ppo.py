@@ -68,8 +68,6 @@ class Args:
     """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     eval_episodes: int = 10
     """number of evaluation episodes (fresh episodes on separate envs)"""
-    latency_batch: int = 32
-    """batch size N of the batch-N action-latency measurement written to final.json (batch 1 always)"""
     # <<< shared: args-plumbing
 
     # >>> shared: args-online
@@ -284,23 +282,6 @@ def evaluate(act, args, num_episodes, seed, video=None):
     envs.close()
     return returns, successes, lengths
 # <<< shared: evaluation
-
-
-# >>> shared: latency
-def action_latencies(act, raw_obs, batch):
-    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
-    out = {}
-    for n in (1, batch):
-        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
-        act(obs)  # warm-up
-        times = []
-        for _ in range(50):
-            start = time.perf_counter()
-            act(obs)
-            times.append(time.perf_counter() - start)
-        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
-    return out
-# <<< shared: latency
 
 
 # >>> shared: resume
@@ -570,7 +551,7 @@ def check_flags(args, rules):
 def check_ppo_flags(args):
     """The flags every PPO script shares (see check_flags)."""
     check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
-                              "hidden_size num_threads latency_batch",
+                              "hidden_size num_threads",
                        "≥ 0": "eval_every ent_coef vf_coef",
                        "> 0": "adam_eps clip_coef max_grad_norm target_kl",
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
@@ -721,12 +702,12 @@ if __name__ == "__main__":
     env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
-    raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # raw s', true last obs at an end
     ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
     terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
     truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
     values = torch.zeros((args.num_steps, args.num_envs))
     # <<< shared: storage
+    raw_next_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # AIRL: raw s', true last obs at an end
 
     global_step, start_iteration = 0, 1
     if args.norm_init_from_demos and args.norm_obs and not resume_state:
@@ -838,8 +819,8 @@ if __name__ == "__main__":
                 for key in ("success", "is_success"):
                     for i in np.nonzero(fi.get("_" + key, []))[0]:
                         writer.add_scalar("charts/success", float(fi[key][i]), global_step)
-            raw_next_obs[step] = torch.as_tensor(real_next_obs, dtype=torch.float32)
         # <<< shared: rollout
+            raw_next_obs[step] = torch.as_tensor(real_next_obs, dtype=torch.float32)  # AIRL's s'
 
         # --- discriminator: update, then the rollout's reward ---------------------------------------
         disc_start = time.time()
@@ -1011,8 +992,7 @@ if __name__ == "__main__":
     ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
                           act_sampled=lambda o: agent.act(o, True))
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
-             **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time,
-             **action_latencies(lambda o: agent.act(o), next_obs_raw, args.latency_batch)}
+             **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time}
     with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
     os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not

@@ -10,6 +10,7 @@ includes the observation normalisation, as in evaluation. Writes benchmark/resul
 import argparse
 import os
 import sys
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -23,6 +24,21 @@ import bc_flow  # noqa: E402
 import faopd_ppo  # noqa: E402
 
 sys.argv = _argv
+
+
+def action_latencies(act, raw_obs, batch):
+    """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
+    out = {}
+    for n in (1, batch):
+        obs = np.repeat(np.asarray(raw_obs)[:1], n, axis=0)
+        act(obs)  # warm-up
+        times = []
+        for _ in range(50):
+            start = time.perf_counter()
+            act(obs)
+            times.append(time.perf_counter() - start)
+        out[f"latency_ms_batch{n}"] = 1000 * float(np.median(times))
+    return out
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -48,7 +64,7 @@ if __name__ == "__main__":
              f"| policy | batch 1 (ms) | batch {args.batch} (ms) | × student (batch 1) |", "|---|---|---|---|"]
     student = None
     for name, act in policies.items():
-        lat = faopd_ppo.action_latencies(act, obs[None], args.batch)
+        lat = action_latencies(act, obs[None], args.batch)
         student = student or lat["latency_ms_batch1"]
         lines.append(f"| {name} | {lat['latency_ms_batch1']:.3f} | {lat[f'latency_ms_batch{args.batch}']:.3f} | "
                      f"{lat['latency_ms_batch1'] / student:.1f} |")

@@ -106,7 +106,7 @@ def test_flow_k_is_the_number_of_euler_steps(fitted):
 def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
     extra = ["--deterministic"] if script == "bc_flow.py" else ["--num-diffusion-steps", "20"]
     proc = run_script(script, "--env-id", "Hopper-v5", "--demo-path", hopper_demo, "--num-gradient-steps", "2000",
-                      "--eval-every", "1000", "--eval-episodes", "2", "--save-model", "--latency-batch", "8", *extra,
+                      "--eval-every", "1000", "--eval-episodes", "2", "--save-model", *extra,
                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
@@ -114,7 +114,6 @@ def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
     assert os.path.basename(run_dir).startswith(f"Hopper-v5__{name}__1__")
     final = json.load(open(os.path.join(run_dir, "final.json")))
     assert final["gradient_steps"] == 2000 and final["global_step"] == 0
-    assert final["latency_ms_batch1"] > 0 and final["latency_ms_batch8"] > 0
     rows = open(os.path.join(run_dir, "eval.csv")).read().splitlines()
     assert [r.split(",")[0] for r in rows[1:]] == ["1000", "2000"]
     model = os.path.join(run_dir, f"{name}.cleanrl_model")
@@ -139,7 +138,7 @@ def test_sampling_evaluation_does_not_change_training(tmp_path, hopper_demo):
         cwd.mkdir()
         proc = run_script("bc_diffusion.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
                           "--num-gradient-steps", "200", "--eval-every", eval_every, "--eval-episodes", "1",
-                          "--num-diffusion-steps", "10", "--save-model", "--latency-batch", "2", cwd=cwd)
+                          "--num-diffusion-steps", "10", "--save-model", cwd=cwd)
         assert proc.returncode == 0, proc.stderr
         (run_dir,) = run_dirs(cwd)
         rows = open(os.path.join(run_dir, "eval.csv")).read().splitlines()
