@@ -62,11 +62,13 @@ class Args:
     """the id of the environment (any continuous-action gymnasium id, or `module:EnvId`)"""
     env_kwargs: str = "{}"
     """JSON dict of keyword arguments for `gym.make`"""
-    demo_path: Optional[str] = None
-    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     eval_episodes: int = 10
     """number of evaluation episodes (fresh episodes on separate envs)"""
     # <<< shared: args-plumbing
+    # >>> shared: args-demos
+    demo_path: Optional[str] = None
+    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
+    # <<< shared: args-demos
     # --- behaviour cloning ----------------------------------------------------------------------------------
     num_gradient_steps: int = 50_000
     """gradient steps of behaviour cloning (no environment interaction)"""

@@ -64,11 +64,13 @@ class Args:
     """the id of the environment (any continuous-action gymnasium id, or `module:EnvId`)"""
     env_kwargs: str = "{}"
     """JSON dict of keyword arguments for `gym.make`"""
-    demo_path: Optional[str] = None
-    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     eval_episodes: int = 10
     """number of evaluation episodes (fresh episodes on separate envs)"""
     # <<< shared: args-plumbing
+    # >>> shared: args-demos
+    demo_path: Optional[str] = None
+    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
+    # <<< shared: args-demos
 
     # >>> shared: args-online
     total_timesteps: int = 1_000_000
@@ -942,7 +944,7 @@ if __name__ == "__main__":
                   f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
             if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
                 best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
-                save_model(best_path, agent, args, score=best_eval_score)
+                save_model(best_path, agent, args, score=best_eval_score, global_step=global_step)
             time_outside_training += time.time() - eval_start
         save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
 

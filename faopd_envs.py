@@ -254,6 +254,153 @@ class AntGoal(gym.Wrapper):
         return self._obs(ant_obs), reward, False, False, {"success": self.reached, "distance": distance}
 
 
+# --- planner experts for the shipped demonstrations (no training; they use the task's structure or its
+# simulator): `python collect_experts.py --env-id faopd_envs:<Id> --planner <name>` ---------------------------
+def maze_planner(env):
+    """Maze2d: breadth-first search over the maze's free cells from the point's cell to the goal's, then PD
+    control towards the next cell's centre (the goal itself in the goal's cell)."""
+    from collections import deque
+
+    walls = np.array(MEDIUM_MAZE)
+    cell_of = lambda xy: (int(np.floor(4 - xy[1])), int(np.floor(xy[0] + 4)))  # noqa: E731 (maze centred)
+    centre = lambda c: np.array([c[1] + 0.5 - 4, 4 - (c[0] + 0.5)])  # noqa: E731
+
+    def next_cell(start, goal):
+        previous, queue = {start: None}, deque([start])
+        while queue:
+            c = queue.popleft()
+            if c == goal:
+                break
+            for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                n = (c[0] + d[0], c[1] + d[1])
+                if walls[n] == 0 and n not in previous:
+                    previous[n] = c
+                    queue.append(n)
+        path = [goal]
+        while previous[path[-1]] is not None:
+            path.append(previous[path[-1]])
+        return path[-2] if len(path) > 1 else None
+
+    def act(obs):
+        pos, vel, goal = obs[:2], obs[2:4], obs[4:6]
+        step = next_cell(cell_of(pos), cell_of(goal))
+        target = goal if step is None else centre(step)
+        return np.clip(10.0 * (target - pos) - 1.0 * vel, -1.0, 1.0)
+
+    return act, None
+
+
+def fetch_script(env):
+    """FetchPick: move above the object with the gripper open, descend, close, carry the object to the goal."""
+
+    def act(obs):
+        grip, obj, rel, fingers, goal = obs[0:3], obs[3:6], obs[6:9], obs[9:11], obs[13:16]
+        action = np.zeros(4)
+        if np.linalg.norm(rel) < 0.02 and fingers.sum() < 0.06:  # grasped: carry
+            action[:3], action[3] = 10.0 * (goal - obj), -1.0
+        elif np.linalg.norm(rel) < 0.012:                         # at the object: close
+            action[3] = -1.0
+        elif np.linalg.norm(rel[:2]) > 0.01:                      # above it, open
+            action[:3], action[3] = 10.0 * (obj + np.array([0.0, 0.0, 0.04]) - grip), 1.0
+        else:                                                      # descend, open
+            action[:3], action[3] = 10.0 * (obj - grip), 1.0
+        return np.clip(action, -1.0, 1.0)
+
+    return act, None
+
+
+def quat_mul(a, b):
+    """Hamilton product of (..., 4) quaternions (w, x, y, z)."""
+    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], -1)
+
+
+def make_mppi(samples=32, horizon=8, sigma=0.5, temperature=0.05, knots=0, seed=1):
+    """MPPI (model-predictive path integral control) with the simulator as its model: from the saved full
+    physics state, `mujoco.rollout` plays K noisy action sequences of H env steps; the plan is their average
+    weighted by exp(−cost/λ), warm-started by shifting. Costs: HandRotate, the block's rotation error (plus a
+    drop penalty); AntGoal, the distance to the goal plus tilt, height and flip penalties and a small control
+    cost (without the flip penalty it reaches the goal by cartwheeling). K = `samples`, H = `horizon` env steps,
+    noise std `sigma` (drawn at `knots` points and interpolated, 0: per step), λ = `temperature`."""
+    import mujoco
+    from mujoco import rollout
+
+    def make_act(env):
+        task = env
+        while not isinstance(task, (HandRotate, AntGoal)):
+            if not hasattr(task, "env"):
+                raise ValueError("MPPI plans on HandRotate-v0 and AntGoal-v0 only")
+            task = task.env
+        sim = task.unwrapped
+        model, data = sim.model, sim.data
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(model, spec))
+        rollout_data = [mujoco.MjData(model)]
+        rng = np.random.default_rng(seed)
+        if knots:  # linear interpolation from the knots to the steps, as an (H, knots) matrix
+            grid = np.linspace(0, 1, knots)
+            interp = np.stack([np.interp(np.linspace(0, 1, horizon), grid, np.eye(knots)[i]) for i in range(knots)], 1)
+        plan = np.zeros((horizon, model.nu))
+        rest_height = {}  # HandRotate: the block's height at reset (the drop penalty's reference)
+        if isinstance(task, HandRotate):
+            substeps = sim.n_substeps
+            lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+            to_ctrl = lambda a: np.clip((hi + lo) / 2 + a * (hi - lo) / 2, lo, hi)  # noqa: E731 (hand_env)
+            adr = model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object:joint")]
+
+            def cost(qpos, actions):
+                target_conj = sim.goal[3:] * np.array([1.0, -1.0, -1.0, -1.0])
+                diff = quat_mul(qpos[..., adr + 3:adr + 7], np.broadcast_to(target_conj, qpos[..., :4].shape))
+                angle = 2 * np.arccos(np.clip(np.abs(diff[..., 0]), 0.0, 1.0))
+                drop = np.maximum(0.0, rest_height["z"] - qpos[..., adr + 2] - 0.02)
+                return (angle + 50.0 * drop).sum(1)
+        else:
+            substeps = sim.frame_skip
+            to_ctrl = lambda a: a  # noqa: E731 (Ant: ctrl = action)
+
+            def cost(qpos, actions):
+                distance = np.linalg.norm(qpos[..., :2] - task.goal, axis=-1)
+                _, x, y, _ = np.moveaxis(qpos[..., 3:7], -1, 0)
+                up = 1 - 2 * (x * x + y * y)  # z component of the torso's up axis
+                height = qpos[..., 2]
+                penalty = (1.0 - up) + 5.0 * (np.maximum(0, 0.3 - height) + np.maximum(0, height - 1.0)) \
+                    + 50.0 * (up < 0.2)
+                return (distance + penalty).sum(1) + 0.01 * (actions ** 2).sum((1, 2))
+
+        def reset():
+            plan[:] = 0.0
+            if isinstance(task, HandRotate):
+                rest_height["z"] = data.qpos[adr + 2]
+
+        def act(obs):
+            nonlocal plan
+            mujoco.mj_getState(model, data, state, spec)
+            if knots:
+                noise = np.einsum("hn,knu->khu", interp, rng.normal(0, sigma, (samples, knots, model.nu)))
+            else:
+                noise = rng.normal(0, sigma, (samples, horizon, model.nu))
+            noise[0] = 0.0  # the warm-started plan itself is one of the candidates
+            actions = np.clip(plan[None] + noise, -1.0, 1.0)
+            states, _ = rollout.rollout(model, rollout_data, state, np.repeat(to_ctrl(actions), substeps, axis=1))
+            qpos = states[:, substeps - 1::substeps, 1:1 + model.nq]  # state = (time, qpos, qvel, …)
+            c = cost(qpos, actions)
+            weights = np.exp(-(c - c.min()) / temperature)
+            plan = np.einsum("k,khu->hu", weights / weights.sum(), actions)
+            action, plan = plan[0].copy(), np.concatenate([plan[1:], plan[-1:]])
+            return action
+
+        return act, reset
+
+    return make_act
+
+
+# the tasks each planner solves
+PLANNER_TASKS = {"maze-planner": ("faopd_envs:Maze2d-v0",), "fetch-script": ("faopd_envs:FetchPick-v0",),
+                 "mppi": ("faopd_envs:HandRotate-v0", "faopd_envs:AntGoal-v0")}
+
+
 for _id, _entry, _steps in (("Maze2d-v0", Maze2d, 400), ("FetchPick-v0", FetchPick, 50),
                             ("HandRotate-v0", HandRotate, 50), ("AntGoal-v0", AntGoal, 100)):
     if _id not in gym.registry:

@@ -17,6 +17,23 @@ REPO = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
 
+def todays_command(recorded):
+    """The recorded command in today's flags: the demonstrations were written before ppo.py took over the expert
+    training, by a collect_experts.py that also trained (`--skip-training`: from the saved expert, now the only
+    way; `--algo <planner>`: now `--planner <planner>`). Other flags are unchanged."""
+    words = recorded.split(" ")
+    out = []
+    for i, word in enumerate(words):
+        if word == "--skip-training" or (i > 0 and words[i - 1] == "--algo" and word == "ppo"):
+            continue
+        if word == "--algo":
+            if words[i + 1] == "ppo":
+                continue
+            word = "--planner"
+        out.append(word)
+    return " ".join(out)
+
+
 def rows(demo_dir=os.path.join(REPO, "demos")):
     out = []
     for path in sorted(glob.glob(os.path.join(demo_dir, "*.npz"))):
@@ -34,9 +51,10 @@ def rows(demo_dir=os.path.join(REPO, "demos")):
         kwargs = f" `{json.dumps(meta['env_kwargs'])}`" if meta["env_kwargs"] else ""
         out.append(f"| {meta['env_id']}{kwargs} | `demos/{os.path.basename(path)}`{' (default)' if default else ''} | "
                    f"{meta['num_transitions']:,} | {meta['num_trajectories']} | {meta['expert_algo']} | {expert} | "
-                   f"`{meta['command']}` |")
+                   f"`{meta['command']}` | `{todays_command(meta['command'])}` |")
     header = ("| task (demo env kwargs) | file | transitions | trajectories | expert | expert score (fresh "
-              "deterministic evaluation); the file's own | command |\n|---|---|---|---|---|---|---|")
+              "deterministic evaluation); the file's own | command (recorded) | today's equivalent |\n"
+              "|---|---|---|---|---|---|---|---|")
     return header + "\n" + "\n".join(out) + "\n"
 
 

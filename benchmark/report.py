@@ -270,7 +270,7 @@ def runs_table(records):
                               "curve's shape; the score is the final one. " \
                               "SPS: env steps per second of training (evaluation excluded), median over the " \
                               f"run; the ratio divides it by the median SPS of `{REFERENCE_ALGORITHM}` (the plain " \
-                              "PPO of collect_experts.py) on the same task. Runs that shared the machine slow each " \
+                              "PPO, ppo.py) on the same task. Runs that shared the machine slow each " \
                               "other down.\n"
 
 

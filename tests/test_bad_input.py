@@ -2,7 +2,6 @@
 run folder. Every script checks its flags the same way (a shared section); each is tried on a few."""
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -31,6 +30,8 @@ OTHER_CASES = {
     "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
                    (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object")],
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1")],
+    "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
+               (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1")],
 }
 CASES = [("faopd_ppo.py", *case) for case in FAOPD_CASES] + \
         [(script, *case) for script, cases in OTHER_CASES.items() for case in cases]

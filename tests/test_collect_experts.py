@@ -1,15 +1,21 @@
-"""collect_experts.py: tiny expert runs write loadable demonstrations; the shipped files are what they claim."""
+"""collect_experts.py: experts (a ppo.py model, a planner) write loadable demonstrations; the shipped files are
+what they claim and regenerate."""
 
 import glob
 import json
+import shlex
+import sys
 from types import SimpleNamespace
 import os
 
 import numpy as np
 import pytest
+import torch
 
 import collect_experts as ce
-from conftest import ROOT, TINY, last_line, run_script
+import faopd_envs
+import faopd_ppo
+from conftest import ROOT, TINY, last_line, run_dirs, run_script
 
 
 def load(path):
@@ -22,10 +28,10 @@ def check_demo_file(path):
     demo = load(path)
     meta = json.loads(str(demo["metadata"]))
     args = SimpleNamespace(env_id=meta["env_id"], env_kwargs=json.dumps(meta["env_kwargs"]))
-    envs = ce.make_vector_env(args, 1, "")
+    envs = faopd_ppo.make_vector_env(args, 1, "")
     low, high = envs.single_action_space.low, envs.single_action_space.high
     assert np.all(low <= demo["actions"]) and np.all(demo["actions"] <= high)
-    ce.load_demonstrations(path, envs, args)
+    faopd_ppo.load_demonstrations(path, envs, args)
     envs.close()
     n = len(demo["observations"])
     for key in ("actions", "next_observations", "rewards", "terminations", "truncations", "episode_starts"):
@@ -45,53 +51,74 @@ def check_demo_file(path):
     return meta
 
 
-@pytest.mark.parametrize("algo,extra", [("sac", ["--learning-starts", "200", "--sac-batch-size", "32"]),
-                                        ("ppo", TINY)])
-def test_tiny_expert_run_writes_demonstrations(tmp_path, algo, extra):
-    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--algo", algo, *extra,
-                      "--total-timesteps", "512", "--eval-every", "256", "--eval-episodes", "2",
-                      "--num-demo-episodes", "3", "--demo-min-length", "0", "--demo-sizes", "1,2", "--checkpoint-every", "256",
+def test_ppo_expert_writes_demonstrations(tmp_path):
+    """ppo.py trains an expert; collect_experts.py writes its demonstrations from the best checkpoint."""
+    proc = run_script("ppo.py", "--env-id", "Hopper-v5", *TINY, "--total-timesteps", "512", "--eval-every", "256",
                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert os.path.exists(tmp_path / "experts" / "Hopper-v5" / "expert.pt")
-    pool = glob.glob(str(tmp_path / "demos" / "Hopper-v5_pool3.npz"))
-    assert pool, os.listdir(tmp_path / "demos")
-    meta = check_demo_file(pool[0])
-    assert meta["expert_algo"] == algo and meta["env_id"] == "Hopper-v5" and "collect_experts.py" in meta["command"]
+    (run_dir,) = run_dirs(tmp_path)
+    best = os.path.join(run_dir, "best.cleanrl_model")
+    best_step = torch.load(best, weights_only=False)["global_step"]
+    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--expert", best, "--eval-episodes", "2",
+                      "--num-demo-episodes", "3", "--demo-min-length", "0", "--demo-sizes", "1,2", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    meta = check_demo_file(str(tmp_path / "demos" / "Hopper-v5_pool3.npz"))
+    assert meta["expert_algo"] == "ppo" and meta["env_id"] == "Hopper-v5" and "collect_experts.py" in meta["command"]
+    assert meta["expert_train_steps"] == best_step == 256 and meta["expert_path"] == best
     assert check_demo_file(str(tmp_path / "demos" / "Hopper-v5.npz"))["num_trajectories"] == 1  # --default-demo 1
     assert check_demo_file(str(tmp_path / "demos" / "Hopper-v5_2traj.npz"))["num_trajectories"] == 2
-    # --skip-training re-rolls the saved expert deterministically: the same first trajectory again.
-    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--algo", algo, "--skip-training",
-                      "--num-demo-episodes", "1", "--demo-min-length", "0", "--demo-dir", "again", cwd=tmp_path)
+    # A second collection re-rolls the expert deterministically: the same first trajectory again.
+    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--expert", best, "--num-demo-episodes", "1",
+                      "--demo-min-length", "0", "--demo-dir", "again", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     again = load(str(tmp_path / "again" / "Hopper-v5.npz"))
-    assert np.allclose(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5.npz"))["actions"])
+    assert np.array_equal(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5.npz"))["actions"])
 
 
-def test_sac_resumes_after_interruption(tmp_path):
-    common = ["--env-id", "Hopper-v5", "--algo", "sac", "--demo-min-length", "0", "--learning-starts", "100",
-              "--sac-batch-size", "32", "--eval-every", "0", "--eval-episodes", "1", "--num-demo-episodes", "1",
-              "--checkpoint-every", "200"]
-    assert run_script("collect_experts.py", *common, "--total-timesteps", "200", cwd=tmp_path).returncode == 0
-    proc = run_script("collect_experts.py", *common, "--total-timesteps", "400", cwd=tmp_path)
+def test_the_shipped_hopper_demonstration_regenerates(tmp_path):
+    """The shipped default file's recorded command, in today's flags (README "Shipped datasets"), writes it again
+    from the shipped expert, array for array (fewer episodes: the first is the file's one trajectory)."""
+    sys.path.insert(0, os.path.join(ROOT, "benchmark"))
+    from datasets import todays_command
+
+    shipped = load(os.path.join(ROOT, "demos", "Hopper-v5.npz"))
+    command = shlex.split(todays_command(json.loads(str(shipped["metadata"]))["command"]))
+    assert command[:2] == ["python", "collect_experts.py"]
+    (tmp_path / "experts").symlink_to(os.path.join(ROOT, "experts"))
+    proc = run_script("collect_experts.py", *command[2:], "--num-demo-episodes", "1", "--eval-episodes", "1",
+                      "--no-write-pool", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert "resumed from" in proc.stdout and "at step 200" in proc.stdout
+    ours = load(str(tmp_path / "demos" / "Hopper-v5.npz"))
+    for key in shipped:
+        if key != "metadata":
+            assert np.array_equal(ours[key], shipped[key]), key
 
 
 def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
     monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "faopd_envs:AntGoal-v0"])
     args = ce.parse_args()
-    assert (args.algo, args.mppi_samples, args.mppi_knots, args.num_demo_episodes) == ("mppi", 16, 4, 50)
+    assert (args.planner, args.mppi_samples, args.mppi_knots, args.num_demo_episodes) == ("mppi", 16, 4, 50)
     monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id=faopd_envs:AntGoal-v0", "--mppi-samples", "8"])
     assert ce.parse_args().mppi_samples == 8
     monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "Pendulum-v1"])  # no recipe: generic
-    assert (ce.parse_args().algo, ce.parse_args().demo_min_length) == ("sac", 0)
+    assert (ce.parse_args().planner, ce.parse_args().demo_min_length) == (None, 0)
 
 
-def test_unknown_algo_is_a_clear_error(tmp_path):
-    proc = run_script("collect_experts.py", "--algo", "dqn", cwd=tmp_path)
-    assert proc.returncode != 0 and last_line(proc.stderr) == \
-        "error: unknown --algo 'dqn'; use one of sac, ppo, maze-planner, fetch-script, mppi"
+@pytest.mark.parametrize("extra,message", [
+    (["--planner", "mppi"], "error: --planner mppi solves faopd_envs:HandRotate-v0, faopd_envs:AntGoal-v0, not "
+                            "Hopper-v5; pass --expert (a ppo.py model) for other tasks"),
+    (["--expert", "none.pt"], "error: no expert at none.pt; train one with ppo.py and pass its best.cleanrl_model "
+                              "as --expert (README 'Tasks')"),
+    (["--expert", "bad.pt"], "error: --expert 'bad.pt' is not a model saved by ppo.py"),
+    (["--expert", os.path.join(ROOT, "experts", "Walker2d-v5", "expert.pt")],
+     "error: the expert {walker} has obs/action dims 17/6, which Hopper-v5 does not; pass the expert of this "
+     "--env-id"),
+    (["--num-demo-episodes", "0"], "error: --num-demo-episodes is 0; it must be ≥ 1")])
+def test_bad_expert_input_is_a_clear_error(tmp_path, extra, message):
+    (tmp_path / "bad.pt").write_text("not a model")
+    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", *extra, cwd=tmp_path)
+    walker = os.path.join(ROOT, "experts", "Walker2d-v5", "expert.pt")
+    assert proc.returncode != 0 and last_line(proc.stderr).startswith(message.format(walker=walker)), proc.stderr
 
 
 SHIPPED = sorted(glob.glob(os.path.join(ROOT, "demos", "*.npz")))
@@ -137,34 +164,34 @@ def test_every_task_has_its_default_dataset():
         assert os.path.exists(os.path.join(ROOT, "demos", env_id.replace(":", "_") + ".npz")), env_id
 
 
-@pytest.mark.parametrize("env_id,algo,extra", [
+@pytest.mark.parametrize("env_id,planner,extra", [
     ("faopd_envs:Maze2d-v0", "maze-planner", []),
     ("faopd_envs:FetchPick-v0", "fetch-script", []),
     ("faopd_envs:AntGoal-v0", "mppi", ["--mppi-samples", "4", "--mppi-horizon", "3", "--mppi-knots", "2",
                                        "--no-demo-success-only"])])  # a planner this small rarely succeeds
-def test_planner_experts_write_demonstrations(tmp_path, env_id, algo, extra):
-    proc = run_script("collect_experts.py", "--env-id", env_id, "--algo", algo, *extra, "--eval-episodes", "2",
+def test_planner_experts_write_demonstrations(tmp_path, env_id, planner, extra):
+    proc = run_script("collect_experts.py", "--env-id", env_id, "--planner", planner, *extra, "--eval-episodes", "2",
                       "--num-demo-episodes", "3", "--demo-sizes", "2,30transitions", "--default-demo", "2",
                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     safe = env_id.replace(":", "_")
     default = check_demo_file(str(tmp_path / "demos" / f"{safe}.npz"))
-    assert default["num_trajectories"] == 2 and default["expert_algo"] == algo
+    assert default["num_trajectories"] == 2 and default["expert_algo"] == planner
     cut = check_demo_file(str(tmp_path / "demos" / f"{safe}_30transitions.npz"))
     assert cut["num_transitions"] == 30
-    if algo != "mppi":  # the scripted experts succeed every time
+    if planner != "mppi":  # the scripted experts succeed every time
         assert default["success_rate"] == 1.0 and default["expert_eval_success_rate"] == 1.0
 
 
 def test_planner_collection_resumes(tmp_path):
     """Finished episodes are saved as they come; a restarted collection reuses them and runs only the rest."""
     progress = str(tmp_path / "progress.npz")
-    first = ce.rollout_episodes("faopd_envs:Maze2d-v0", {}, None, 2, seed=7, make_act=ce.maze_planner,
+    first = ce.rollout_episodes("faopd_envs:Maze2d-v0", {}, None, 2, seed=7, make_act=faopd_envs.maze_planner,
                                 progress_path=progress)
     calls = []
 
     def counting_planner(env):
-        act, reset = ce.maze_planner(env)
+        act, reset = faopd_envs.maze_planner(env)
         return (lambda obs: calls.append(1) or act(obs)), reset
 
     again = ce.rollout_episodes("faopd_envs:Maze2d-v0", {}, None, 3, seed=7, make_act=counting_planner,

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import gail_ppo as gp
-from conftest import TINY, last_line, run_dirs, run_script
+from conftest import TINY, run_dirs, run_script
 
 OBS, ACT = 3, 2
 

@@ -18,10 +18,11 @@ ALGORITHMS = {
     "fp": "bc_flow.py",
     "dp": "bc_diffusion.py",
     # The plain PPO that trains the experts, on the true reward: the SPS reference (and an upper bound).
-    "ppo-true-reward": {"command": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 --no-demo-success-only "
-                                   "--demo-sizes '' --default-demo pool --demo-dir runs/benchmark/cpu/demos_{seed} "
-                                   "--expert-dir runs/benchmark/cpu/experts_{seed}",
+    "ppo-true-reward": {"command": "ppo.py",
                         "seeds": [1]},
 }
 COMMON = "--eval-every 50000 --eval-episodes 10"
 OFFLINE_COMMON = "--eval-every 10000 --eval-episodes 10"
+# The ppo-true-reward runs committed before ppo.py existed were made by collect_experts.py's PPO branch
+# (`--algo ppo`, with its task recipe: on Hopper-v5 and Walker2d-v5 `--clip-vloss --init-logstd 0`), the same
+# code as `ppo.py` (a tiny run gives the same eval.csv with those flags).

@@ -19,9 +19,10 @@ ALGORITHMS = {
     "drail": "drail_ppo.py",
     "fp": "bc_flow.py",
     "dp": "bc_diffusion.py",
-    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 --no-demo-success-only "
-                       "--demo-sizes '' --default-demo pool "
-                       "--demo-dir runs/benchmark/smoke/demos --expert-dir runs/benchmark/smoke/experts",
+    "ppo-true-reward": "ppo.py",
 }
 COMMON = "--num-envs 4 --num-steps 256 --num-minibatches 4 --update-epochs 2 --eval-every 0 --eval-episodes 2"
 OFFLINE_COMMON = "--eval-every 0 --eval-episodes 2"
+# The ppo-true-reward runs committed before ppo.py existed were made by collect_experts.py's PPO branch
+# (`--algo ppo`, with its task recipe: on Hopper-v5 and Walker2d-v5 `--clip-vloss --init-logstd 0`), the same
+# code as `ppo.py` (a tiny run gives the same eval.csv with those flags).

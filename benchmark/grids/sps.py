@@ -11,9 +11,7 @@ STUDY = "sps"
 SEEDS = [1]
 TASKS = {"Hopper-v5": {"steps": 131_072}}
 ALGORITHMS = {
-    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 --no-demo-success-only "
-                       "--demo-sizes '' --default-demo pool "
-                       "--demo-dir runs/benchmark/sps/demos --expert-dir runs/benchmark/sps/experts",
+    "ppo-true-reward": "ppo.py",
     "fa-opd": "faopd_ppo.py",
     "gail": "gail_ppo.py --variant gail",
     "vail": "gail_ppo.py --variant vail",
@@ -23,3 +21,6 @@ ALGORITHMS = {
 }
 COMMON = "--eval-every 0 --eval-episodes 2"
 REPORT_SECTIONS = ("runs",)  # the scores after 131k steps mean nothing; the SPS column is the point
+# The ppo-true-reward runs committed before ppo.py existed were made by collect_experts.py's PPO branch
+# (`--algo ppo`, with its task recipe: on Hopper-v5 and Walker2d-v5 `--clip-vloss --init-logstd 0`), the same
+# code as `ppo.py` (a tiny run gives the same eval.csv with those flags).

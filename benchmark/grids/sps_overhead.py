@@ -1,5 +1,5 @@
-"""Teacher overhead side by side: faopd_ppo.py and the plain PPO on the true reward (collect_experts.py's PPO,
-the same PPO code and sizes), Hopper-v5, 262,144 env steps each, run at once on two free cores (`--workers 2`)
+"""Teacher overhead side by side: faopd_ppo.py and the plain PPO on the true reward (ppo.py, the same
+PPO code and sizes), Hopper-v5, 262,144 env steps each, run at once on two free cores (`--workers 2`)
 so that both see the same machine; `fa-opd-paper-schedule` is the paper's/reference's teacher schedule (one
 pass over the expert pairs in minibatches of 128: 8 updates per iteration). README "Teacher overhead".
 
@@ -14,11 +14,12 @@ STUDY = "sps_overhead"
 SEEDS = [1]
 TASKS = {"Hopper-v5": {"steps": 262_144}}
 ALGORITHMS = {
-    "ppo-true-reward": "collect_experts.py --algo ppo --num-demo-episodes 1 --demo-min-length 0 --no-demo-success-only "
-                       "--demo-sizes '' --default-demo pool "
-                       "--demo-dir runs/benchmark/sps_overhead/demos --expert-dir runs/benchmark/sps_overhead/experts",
+    "ppo-true-reward": "ppo.py",
     "fa-opd": "faopd_ppo.py",
     "fa-opd-paper-schedule": "faopd_ppo.py --disc-updates 8 --disc-batch-size 128",
 }
 COMMON = "--eval-every 0 --eval-episodes 2"
 REPORT_SECTIONS = ("runs",)
+# The ppo-true-reward runs committed before ppo.py existed were made by collect_experts.py's PPO branch
+# (`--algo ppo`, with its task recipe: on Hopper-v5 and Walker2d-v5 `--clip-vloss --init-logstd 0`), the same
+# code as `ppo.py` (a tiny run gives the same eval.csv with those flags).
