@@ -18,11 +18,19 @@ TINY = ["--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2", "--upd
         "--eval-episodes", "2", "--num-threads", "1"]
 
 
-def run_script(script, *args, cwd, timeout=300):
-    """Run `python <script> args...` from `cwd` (so runs/ lands there); return the CompletedProcess."""
+# Fast teacher/discriminator settings per script, for tests where only the plumbing matters.
+FAST = {"faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"],
+        "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"]}
+
+
+def run_script(script, *args, cwd, timeout=300, background=False):
+    """Run `python <script> args...` from `cwd` (so runs/ lands there); return the CompletedProcess, or with
+    `background` the running Popen (stdout and stderr piped)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    return subprocess.run([sys.executable, os.path.join(ROOT, script), *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    command = [sys.executable, os.path.join(ROOT, script), *map(str, args)]
+    if background:
+        return subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def write_random_demos(path, env_id, num_episodes=2, seed=0, max_steps=200):
@@ -63,3 +71,17 @@ def hopper_demo(tmp_path_factory):
     path = str(tmp_path_factory.mktemp("demos") / "hopper_random.npz")
     write_random_demos(path, "Hopper-v5", num_episodes=3)
     return path
+
+
+@pytest.fixture
+def fake_env_demos(tmp_path, monkeypatch):
+    """tests/fake_envs.py's tasks reachable from the scripts (`--env-id fake_envs:<Id>`); `demos(env_id)` writes
+    a small random demonstration file for one and returns its path."""
+    monkeypatch.setenv("PYTHONPATH", os.path.dirname(os.path.abspath(__file__)))
+    import fake_envs  # noqa: F401  (registers the tasks in this process too, for the demonstrations)
+
+    def demos(env_id):
+        path = str(tmp_path / f"{env_id.split(':')[1]}.npz")
+        write_random_demos(path, env_id, num_episodes=2, max_steps=50)
+        return path
+    return demos

@@ -7,24 +7,7 @@ import os
 import pytest
 import torch
 
-from conftest import TINY, run_dirs, run_script, scalar_series, write_random_demos
-
-HERE = os.path.dirname(os.path.abspath(__file__))
-FAST = {"faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"],
-        "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"]}
-
-
-@pytest.fixture
-def fake_env_demos(tmp_path, monkeypatch):
-    monkeypatch.setenv("PYTHONPATH", HERE)
-    import fake_envs  # noqa: F401  (registers the tasks in this process too)
-
-    def demos(env_id):
-        path = str(tmp_path / f"{env_id.split(':')[1]}.npz")
-        write_random_demos(path, env_id, num_episodes=2, max_steps=50)
-        return path
-    return demos
-
+from conftest import FAST, TINY, run_dirs, run_script, scalar_series
 
 @pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"])
 def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, script):

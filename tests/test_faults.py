@@ -7,26 +7,18 @@ import fcntl
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
 import torch
 
-from conftest import ROOT, TINY, last_line, run_dirs, run_script, write_random_demos
+from conftest import FAST, ROOT, TINY, last_line, run_dirs, run_script
 
-FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"]
+FAST_TEACHER = FAST["faopd_ppo.py"]
 MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
 # Maze2d: a random policy's evaluation episodes last 400 steps, a window wide enough to kill a run inside one.
 MAZE = ["--env-id", "faopd_envs:Maze2d-v0", "--demo-path", MAZE_DEMO, *TINY, *FAST_TEACHER,
         "--eval-episodes", "4", "--eval-every", "256"]
-
-
-def start(args, cwd):
-    env = dict(os.environ, PYTHONUNBUFFERED="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    return subprocess.Popen([sys.executable, os.path.join(ROOT, "faopd_ppo.py"), *map(str, args)], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def kill_when(proc, cwd, ready, timeout=240):
@@ -67,7 +59,7 @@ def test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result(
     assert whole.returncode == 0, whole.stderr
     (whole_dir,) = run_dirs(tmp_path / "a")
 
-    proc = start(args, tmp_path / "b")
+    proc = run_script("faopd_ppo.py", *args, cwd=tmp_path / "b", background=True)
     folder = kill_when(proc, tmp_path / "b", lambda state, _: state["iteration"] == 4)  # the last one
     assert not os.path.exists(os.path.join(folder, "final.json"))
     resumed = run_script("faopd_ppo.py", *args, "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path / "b")
@@ -94,7 +86,7 @@ def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper
     optimiser's step count of an uninterrupted run, and a best model saved after the checkpoint kept."""
     args = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER, "--eval-every", "512",
             "--total-timesteps", "1024"]
-    folder = kill_when(start(args, tmp_path), tmp_path, lambda state, _: state["iteration"] >= 1)
+    folder = kill_when(run_script("faopd_ppo.py", *args, cwd=tmp_path, background=True), tmp_path, lambda state, _: state["iteration"] >= 1)
     killed = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
     assert 1 <= killed["iteration"] < 4 and killed["eval_rows"] == 0 and killed["best_eval_score"] == -float("inf")
 
@@ -162,13 +154,10 @@ def test_a_checkpoint_of_another_script_is_refused(tmp_path, hopper_demo):
     assert "was written by gail_ppo.py, not faopd_ppo.py" in last_line(proc.stderr)
 
 
-def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint(tmp_path, monkeypatch):
+def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint(tmp_path, fake_env_demos):
     """Observations turn NaN in the third iteration: the run stops in one line (not a traceback from
     torch.distributions) and keeps the checkpoint of the second, finite and trained."""
-    monkeypatch.setenv("PYTHONPATH", os.path.dirname(os.path.abspath(__file__)))
-    import fake_envs  # noqa: F401  (registers NanAfter-v0 here too, for the demonstrations)
-    demo = str(tmp_path / "nan_env.npz")
-    write_random_demos(demo, "fake_envs:NanAfter-v0", num_episodes=2, max_steps=50)
+    demo = fake_env_demos("fake_envs:NanAfter-v0")
     proc = run_script("faopd_ppo.py", "--env-id", "fake_envs:NanAfter-v0", "--demo-path", demo, *TINY, *FAST_TEACHER,
                       "--total-timesteps", "1024", "--eval-every", "0", "--no-norm-init-from-demos", cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
