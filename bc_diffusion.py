@@ -40,8 +40,6 @@ class Args:
     """seed of the experiment"""
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=True`"""
-    cuda: bool = False
-    """if toggled, cuda will be used when available"""
     num_threads: int = 1
     """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
     track: bool = False
@@ -69,6 +67,11 @@ class Args:
     demo_path: Optional[str] = None
     """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     # <<< shared: args-demos
+    # >>> shared: args-cuda
+    cuda: bool = False
+    """if toggled, cuda is used when available, for the teacher/discriminator (BC: the policy), the
+    networks with heavy batched passes; the student and the envs stay on the CPU"""
+    # <<< shared: args-cuda
     # --- behaviour cloning ----------------------------------------------------------------------------------
     num_gradient_steps: int = 50_000
     """gradient steps of behaviour cloning (no environment interaction)"""
@@ -279,7 +282,7 @@ def check_args(args):
 
 def time_embedding(t, dim):
     """Sinusoidal features of the normalised diffusion step t = k / T ∈ [0, 1]."""
-    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2))
+    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2, device=t.device))
     angles = t[:, None] * freqs[None] * np.pi
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
 
@@ -313,14 +316,15 @@ class DiffusionPolicy(nn.Module):
         self.net = nn.Sequential(*layers, nn.Linear(d, act_dim))
 
     def normalize(self, raw_obs):
-        return ((torch.as_tensor(raw_obs, dtype=torch.float32) - self.obs_mean) / self.obs_std).clamp(-10, 10)
+        raw_obs = torch.as_tensor(raw_obs, dtype=torch.float32, device=self.obs_mean.device)
+        return ((raw_obs - self.obs_mean) / self.obs_std).clamp(-10, 10)
 
     def predict_noise(self, a_k, k, s):
         return self.net(torch.cat([a_k, time_embedding(k.float() / self.T, self.time_dim), s], 1))
 
     def loss(self, s, actions):
         """DDPM ε-prediction loss: E_k,ε ‖ε − ε_θ(sqrt(ᾱ_k)·a + sqrt(1 − ᾱ_k)·ε, k | s)‖²."""
-        k = torch.randint(self.T, (len(actions),))
+        k = torch.randint(self.T, (len(actions),), device=actions.device)
         eps = torch.randn_like(actions)
         ab = self.alpha_bars[k][:, None]
         return (self.predict_noise(ab.sqrt() * actions + (1 - ab).sqrt() * eps, k, s) - eps).pow(2).sum(1).mean()
@@ -333,19 +337,19 @@ class DiffusionPolicy(nn.Module):
     @torch.no_grad()
     def sample(self, s, num_steps=None):
         num_steps = num_steps or self.num_inference_steps or self.T
-        a = torch.randn(len(s), self.act_dim)
+        a = torch.randn(len(s), self.act_dim, device=s.device)
         if num_steps >= self.T:  # ancestral DDPM
             for k in reversed(range(self.T)):
-                kk = torch.full((len(s),), k)
+                kk = torch.full((len(s),), k, device=s.device)
                 a0 = self.predicted_clean(a, self.predict_noise(a, kk, s), kk)
-                ab, ab_prev = self.alpha_bars[k], self.alpha_bars[k - 1] if k > 0 else torch.tensor(1.0)
+                ab, ab_prev = self.alpha_bars[k], self.alpha_bars[k - 1] if k > 0 else torch.tensor(1.0, device=s.device)
                 beta = self.betas[k]
                 mean = (ab_prev.sqrt() * beta / (1 - ab)) * a0 + ((1 - beta).sqrt() * (1 - ab_prev) / (1 - ab)) * a
                 a = mean + ((1 - ab_prev) / (1 - ab) * beta).sqrt() * torch.randn_like(a) if k > 0 else mean
             return a
         steps = torch.linspace(self.T - 1, 0, num_steps).round().long()  # DDIM, η = 0
         for i, k in enumerate(steps):
-            kk = torch.full((len(s),), int(k))
+            kk = torch.full((len(s),), int(k), device=s.device)
             eps = self.predict_noise(a, kk, s)
             a0 = self.predicted_clean(a, eps, kk)
             if i + 1 == len(steps):
@@ -356,7 +360,7 @@ class DiffusionPolicy(nn.Module):
         return a
 
     def act(self, raw_obs):
-        return self.sample(self.normalize(raw_obs)).numpy()
+        return self.sample(self.normalize(raw_obs)).cpu().numpy()
 
 
 def save_model(path, agent, args):
@@ -402,6 +406,11 @@ if __name__ == "__main__":
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
     # <<< shared: bc-setup
+    # >>> shared: device
+    device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
+    if args.cuda and device.type == "cpu":
+        print("--cuda: no CUDA device is available; running on the CPU")
+    # <<< shared: device
     agent = DiffusionPolicy(obs_dim, act_dim, args)
     # >>> shared: logging
     resume_state = load_checkpoint(args.resume, args) if args.resume else None
@@ -466,6 +475,7 @@ if __name__ == "__main__":
     if args.norm_obs:  # the demonstrations' statistics; a constant dimension keeps scale 1
         agent.obs_mean.copy_(expert_obs.mean(0))
         agent.obs_std.copy_(torch.where(expert_obs.std(0) > 1e-6, expert_obs.std(0), torch.ones(obs_dim)))
+    agent.to(device)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate)
     global_step = 0
     if resume_state:
@@ -488,7 +498,8 @@ if __name__ == "__main__":
         state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
                  "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
                  "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
-                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()}}
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
+                         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
         state.update(extra_checkpoint_state())
         state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
@@ -516,11 +527,13 @@ if __name__ == "__main__":
         torch.set_rng_state(resume_state["rng"]["torch"])
         np.random.set_state(resume_state["rng"]["numpy"])
         random.setstate(resume_state["rng"]["random"])
+        if torch.cuda.is_available() and resume_state["rng"]["cuda"]:
+            torch.cuda.set_rng_state_all(resume_state["rng"]["cuda"])
     else:
         save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
     # <<< shared: start-or-resume
     # >>> shared: bc-train
-    states = agent.normalize(expert_obs)
+    states, expert_actions = agent.normalize(expert_obs), expert_actions.to(device)
     for global_step in range(global_step + 1, args.num_gradient_steps + 1):
         idx = torch.randint(len(states), (args.batch_size,))
         loss = agent.loss(states[idx], expert_actions[idx])

@@ -41,8 +41,6 @@ class Args:
     """seed of the experiment"""
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=True`"""
-    cuda: bool = False
-    """if toggled, cuda will be used when available"""
     num_threads: int = 1
     """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
     track: bool = False
@@ -70,6 +68,11 @@ class Args:
     demo_path: Optional[str] = None
     """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     # <<< shared: args-demos
+    # >>> shared: args-cuda
+    cuda: bool = False
+    """if toggled, cuda is used when available, for the teacher/discriminator (BC: the policy), the
+    networks with heavy batched passes; the student and the envs stay on the CPU"""
+    # <<< shared: args-cuda
     # --- behaviour cloning ----------------------------------------------------------------------------------
     num_gradient_steps: int = 50_000
     """gradient steps of behaviour cloning (no environment interaction)"""
@@ -278,7 +281,7 @@ def check_args(args):
 
 def time_embedding(t, dim):
     """Sinusoidal features of the flow time t ∈ [0, 1]."""
-    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2))
+    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2, device=t.device))
     angles = t[:, None] * freqs[None] * np.pi
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
 
@@ -299,14 +302,15 @@ class FlowPolicy(nn.Module):
         self.net = nn.Sequential(*layers, nn.Linear(d, act_dim))
 
     def normalize(self, raw_obs):
-        return ((torch.as_tensor(raw_obs, dtype=torch.float32) - self.obs_mean) / self.obs_std).clamp(-10, 10)
+        raw_obs = torch.as_tensor(raw_obs, dtype=torch.float32, device=self.obs_mean.device)
+        return ((raw_obs - self.obs_mean) / self.obs_std).clamp(-10, 10)
 
     def velocity(self, a_t, t, s):
         return self.net(torch.cat([a_t, time_embedding(t, self.time_dim), s], 1))
 
     def loss(self, s, actions):
         """Conditional flow-matching loss (paper Sec. 3.1): E ‖v(a_t, t | s) − (a − a0)‖²."""
-        t = torch.rand(len(actions))
+        t = torch.rand(len(actions), device=actions.device)
         a0 = self.noise_scale * torch.randn_like(actions)
         a_t = (1 - t[:, None]) * a0 + t[:, None] * actions
         return (self.velocity(a_t, t, s) - (actions - a0)).pow(2).sum(1).mean()
@@ -316,13 +320,14 @@ class FlowPolicy(nn.Module):
         """Integrate da/dt = v(a, t | s) from t = 0 to 1 with K Euler steps."""
         num_steps = num_steps or self.num_inference_steps
         deterministic = self.deterministic if deterministic is None else deterministic
-        a = torch.zeros(len(s), self.act_dim) if deterministic else self.noise_scale * torch.randn(len(s), self.act_dim)
+        a = torch.zeros(len(s), self.act_dim, device=s.device) if deterministic else \
+            self.noise_scale * torch.randn(len(s), self.act_dim, device=s.device)
         for k in range(num_steps):
-            a = a + self.velocity(a, torch.full((len(s),), k / num_steps), s) / num_steps
+            a = a + self.velocity(a, torch.full((len(s),), k / num_steps, device=s.device), s) / num_steps
         return a
 
     def act(self, raw_obs):
-        return self.sample(self.normalize(raw_obs)).numpy()
+        return self.sample(self.normalize(raw_obs)).cpu().numpy()
 
 
 def save_model(path, agent, args):
@@ -368,6 +373,11 @@ if __name__ == "__main__":
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
     # <<< shared: bc-setup
+    # >>> shared: device
+    device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
+    if args.cuda and device.type == "cpu":
+        print("--cuda: no CUDA device is available; running on the CPU")
+    # <<< shared: device
     agent = FlowPolicy(obs_dim, act_dim, args)
     # >>> shared: logging
     resume_state = load_checkpoint(args.resume, args) if args.resume else None
@@ -432,6 +442,7 @@ if __name__ == "__main__":
     if args.norm_obs:  # the demonstrations' statistics; a constant dimension keeps scale 1
         agent.obs_mean.copy_(expert_obs.mean(0))
         agent.obs_std.copy_(torch.where(expert_obs.std(0) > 1e-6, expert_obs.std(0), torch.ones(obs_dim)))
+    agent.to(device)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate)
     global_step = 0
     if resume_state:
@@ -454,7 +465,8 @@ if __name__ == "__main__":
         state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
                  "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
                  "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
-                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()}}
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
+                         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
         state.update(extra_checkpoint_state())
         state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
@@ -482,11 +494,13 @@ if __name__ == "__main__":
         torch.set_rng_state(resume_state["rng"]["torch"])
         np.random.set_state(resume_state["rng"]["numpy"])
         random.setstate(resume_state["rng"]["random"])
+        if torch.cuda.is_available() and resume_state["rng"]["cuda"]:
+            torch.cuda.set_rng_state_all(resume_state["rng"]["cuda"])
     else:
         save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
     # <<< shared: start-or-resume
     # >>> shared: bc-train
-    states = agent.normalize(expert_obs)
+    states, expert_actions = agent.normalize(expert_obs), expert_actions.to(device)
     for global_step in range(global_step + 1, args.num_gradient_steps + 1):
         idx = torch.randint(len(states), (args.batch_size,))
         loss = agent.loss(states[idx], expert_actions[idx])

@@ -42,8 +42,6 @@ class Args:
     """seed of the experiment"""
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=True`"""
-    cuda: bool = False
-    """if toggled, cuda will be used when available"""
     num_threads: int = 1
     """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
     track: bool = False
@@ -71,6 +69,11 @@ class Args:
     demo_path: Optional[str] = None
     """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     # <<< shared: args-demos
+    # >>> shared: args-cuda
+    cuda: bool = False
+    """if toggled, cuda is used when available, for the teacher/discriminator (BC: the policy), the
+    networks with heavy batched passes; the student and the envs stay on the CPU"""
+    # <<< shared: args-cuda
 
     # >>> shared: args-online
     total_timesteps: int = 1_000_000
@@ -433,7 +436,7 @@ def load_model(path, args):
 # --- DRAIL's diffusion discriminator ------------------------------------------------------------------------
 def time_embedding(t, dim):
     """Sinusoidal features of the normalised diffusion step t = k / T ∈ [0, 1]."""
-    freqs = torch.exp(torch.linspace(0.0, np.log(1000.0), dim // 2))
+    freqs = torch.exp(torch.linspace(0.0, np.log(1000.0), dim // 2, device=t.device))
     angles = t[:, None] * freqs[None] * np.pi
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
 
@@ -477,11 +480,11 @@ def denoising_losses(model, x, num_samples):
     dimensions) for c = 0 and c = 1, with the same (k, ε) draws for both labels, in one batched pass."""
     B, S = len(x), num_samples
     rows = x.repeat_interleave(S, dim=0)
-    k = torch.randint(model.T, (B * S,))
+    k = torch.randint(model.T, (B * S,), device=x.device)
     eps = torch.randn_like(rows)
     ab = model.alpha_bars[k][:, None]
     x_k = ab.sqrt() * rows + (1 - ab).sqrt() * eps
-    c = torch.arange(2).repeat_interleave(B * S)
+    c = torch.arange(2, device=x.device).repeat_interleave(B * S)
     err = (model(x_k.repeat(2, 1), k.repeat(2), c) - eps.repeat(2, 1)).pow(2).mean(1)
     losses = err.view(2, B, S).mean(2)
     return losses[0], losses[1]
@@ -579,6 +582,11 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
+    # >>> shared: device
+    device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
+    if args.cuda and device.type == "cpu":
+        print("--cuda: no CUDA device is available; running on the CPU")
+    # <<< shared: device
     demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
     demo, demo_meta = load_demonstrations(demo_path, envs, args)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
@@ -658,7 +666,7 @@ if __name__ == "__main__":
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs, args.init_logstd)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
-    disc = DiffusionDiscriminator(x_dim, args)
+    disc = DiffusionDiscriminator(x_dim, args).to(device)
     disc_optimizer = optim.Adam(disc.parameters(), lr=args.disc_lr)
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
     discounted_return = np.zeros(args.num_envs)
@@ -701,7 +709,8 @@ if __name__ == "__main__":
         state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
                  "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
                  "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
-                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()}}
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
+                         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
         state.update(extra_checkpoint_state())
         state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
@@ -739,6 +748,8 @@ if __name__ == "__main__":
         torch.set_rng_state(resume_state["rng"]["torch"])
         np.random.set_state(resume_state["rng"]["numpy"])
         random.setstate(resume_state["rng"]["random"])
+        if torch.cuda.is_available() and resume_state["rng"]["cuda"]:
+            torch.cuda.set_rng_state_all(resume_state["rng"]["cuda"])
     else:
         save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
     # <<< shared: start-or-resume
@@ -798,6 +809,7 @@ if __name__ == "__main__":
             x_expert = torch.cat([discriminator_input(agent.normalize(expert_obs), expert_actions),
                                   absorbing_pair.expand(num_expert_terminations, -1)])
             x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
+            x_expert, x_agent_train = x_expert.to(device), x_agent_train.to(device)
             mb = min(args.disc_batch_size, len(x_expert), len(x_agent_train))
             for _ in range(args.disc_epochs):
                 perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))
@@ -815,7 +827,7 @@ if __name__ == "__main__":
         # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
         # is after its update.
         with torch.no_grad():
-            logit = drail_logit(disc, torch.cat([x_agent, absorbing_pair]), args.num_samples)
+            logit = drail_logit(disc, torch.cat([x_agent, absorbing_pair]).to(device), args.num_samples).cpu()
         # >>> shared: learned-reward
         # `logit`: the rollout's pairs, then the absorbing pair (last row).
         learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit

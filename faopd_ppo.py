@@ -17,6 +17,7 @@ failure nor one that ends on success needs a hand-set sign for its reward. Only 
     python faopd_ppo.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/faopd_ppo.cleanrl_model
 """
 
+import contextlib
 import fcntl
 import hashlib
 import json
@@ -48,8 +49,6 @@ class Args:
     """seed of the experiment"""
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=True`"""
-    cuda: bool = False
-    """if toggled, cuda will be used when available"""
     num_threads: int = 1
     """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
     track: bool = False
@@ -77,6 +76,11 @@ class Args:
     demo_path: Optional[str] = None
     """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
     # <<< shared: args-demos
+    # >>> shared: args-cuda
+    cuda: bool = False
+    """if toggled, cuda is used when available, for the teacher/discriminator (BC: the policy), the
+    networks with heavy batched passes; the student and the envs stay on the CPU"""
+    # <<< shared: args-cuda
 
     # >>> shared: args-online
     total_timesteps: int = 1_000_000
@@ -475,7 +479,8 @@ def load_model(path, args):
 def time_embedding(t, dim):
     """Sinusoidal features of the flow time t ∈ [0, 1]; dim=2 gives the reference's (sin, cos) code."""
     half = max(dim // 2, 1)
-    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), half)) if half > 1 else torch.ones(1)
+    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), half, device=t.device)) if half > 1 else \
+        torch.ones(1, device=t.device)
     angles = t[:, None] * freqs[None] * np.pi
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
 
@@ -530,12 +535,12 @@ def estimate_dist(teacher, x1, num_samples, noise_scale, reduction, common_rando
     Returns (dist0, dist1), each of shape (B,). Differentiable (the teacher's loss uses it with S = 1)."""
     B, S = len(x1), num_samples
     n_draws = 1 if common_random_numbers else 2                           # CRN: one (t, x0) draw for both
-    u = torch.rand(n_draws, B, S)
-    t = ((torch.arange(S) + u) / S if stratified else u).reshape(n_draws, B * S)
+    u = torch.rand(n_draws, B, S, device=x1.device)
+    t = ((torch.arange(S, device=x1.device) + u) / S if stratified else u).reshape(n_draws, B * S)
     rows = x1.repeat_interleave(S, dim=0)                                 # (B·S, dim), row b repeated S times
-    x0 = noise_scale * torch.randn(n_draws, *rows.shape)
+    x0 = noise_scale * torch.randn(n_draws, *rows.shape, device=x1.device)
     t, x0 = t.expand(2, -1).reshape(-1), x0.expand(2, -1, -1).reshape(-1, rows.shape[1])
-    c = torch.arange(2).repeat_interleave(B * S)                          # label 0 rows, then label 1 rows
+    c = torch.arange(2, device=x1.device).repeat_interleave(B * S)      # label 0 rows, then label 1 rows
     err = flow_matching_error(teacher, rows.repeat(2, 1), t, x0, c, reduction)
     dist = err.view(2, B, S).mean(2)
     return dist[0], dist[1]
@@ -553,22 +558,25 @@ def conditional_flow_matching_error(teacher, x1, state_dim, noise_scale, reducti
     return err.sum(1) if reduction == "sum" else err.mean(1)
 
 
-def teacher_autocast(args):
-    """Autocast context for the teacher's passes (see --teacher-dtype)."""
-    use_bf16 = args.teacher_dtype == "bfloat16" or (
-        args.teacher_dtype == "auto" and torch.cpu._is_avx512_bf16_supported())
-    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16)
+def teacher_autocast(args, device):
+    """Autocast context for the teacher's passes on `device` (see --teacher-dtype)."""
+    bf16_fast = torch.cuda.is_bf16_supported() if device.type == "cuda" else torch.cpu._is_avx512_bf16_supported()
+    use_bf16 = args.teacher_dtype == "bfloat16" or (args.teacher_dtype == "auto" and bf16_fast)
+    return torch.autocast(device.type, dtype=torch.bfloat16) if use_bf16 else contextlib.nullcontext()
 
 
 @torch.no_grad()
 def estimate_dist_chunked(teacher, x1, args):
-    """estimate_dist over a large batch, in chunks of ~chunk_size teacher rows (the rollout's reward)."""
+    """estimate_dist over a large batch, in chunks of ~chunk_size teacher rows (the rollout's reward), on the
+    teacher's device; the result on x1's."""
     rows_per_chunk = max(1, args.chunk_size // (2 * args.num_samples))  # each row: S samples × 2 labels
-    with teacher_autocast(args):
-        parts = [estimate_dist(teacher, x1[i:i + rows_per_chunk], args.num_samples, args.noise_scale,
+    device = next(teacher.parameters()).device
+    with teacher_autocast(args, device):
+        parts = [estimate_dist(teacher, x1[i:i + rows_per_chunk].to(device), args.num_samples, args.noise_scale,
                                args.dist_reduction, args.common_random_numbers)
                  for i in range(0, len(x1), rows_per_chunk)]
-    return torch.cat([p[0] for p in parts]).float(), torch.cat([p[1] for p in parts]).float()
+    dist0, dist1 = torch.cat([p[0] for p in parts]), torch.cat([p[1] for p in parts])
+    return dist0.float().to(x1.device), dist1.float().to(x1.device)
 
 
 def discriminator_logit(dist0, dist1, temperature):
@@ -585,21 +593,22 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
       * `conditional`: the state part held clean (t_s = 1) while the action part integrates from a0 ~ N(0, σ²I),
         the flow that conditional_flow_matching_error trains: exact for a perfect teacher;
       * `inpaint`: the joint flow, the state part overwritten after each step by its path value
-        (1 − t)·x0_s + t·s (replacement inpainting: its a | s is biased, README 'Action targets')."""
+        (1 − t)·x0_s + t·s (replacement inpainting: its a | s is biased, README 'Action targets').
+    Computed on the teacher's device; the result there too (with `states`: on theirs)."""
     if states is not None:
         num_samples = len(states)
-    out = []
+    device, out = next(teacher.parameters()).device, []
     for i in range(0, num_samples, chunk_size):
         n = min(chunk_size, num_samples - i)
-        x0 = noise_scale * torch.randn(n, x_dim)
-        x, c, ones = x0.clone(), torch.ones(n), torch.ones(n)
-        s = states[i:i + n] if states is not None else None
+        x0 = noise_scale * torch.randn(n, x_dim, device=device)
+        x, c, ones = x0.clone(), torch.ones(n, device=device), torch.ones(n, device=device)
+        s = states[i:i + n].to(device) if states is not None else None
         k = s.shape[1] if s is not None else 0
         conditional = s is not None and sampler == "conditional"
         if conditional:
             x[:, :k] = s
         for step in range(num_steps):
-            t = torch.full((n,), step / num_steps)
+            t = torch.full((n,), step / num_steps, device=device)
             if conditional:
                 x[:, k:] += teacher(x, t, c, t_state=ones)[:, k:] / num_steps
             else:
@@ -608,7 +617,7 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
                     t_next = (step + 1) / num_steps
                     x[:, :k] = (1 - t_next) * x0[:, :k] + t_next * s
         out.append(x)
-    return torch.cat(out)
+    return torch.cat(out).to(states.device) if states is not None else torch.cat(out)
 
 
 def teacher_loss(teacher, x_expert, x_agent, args, state_dim):
@@ -711,6 +720,11 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
+    # >>> shared: device
+    device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
+    if args.cuda and device.type == "cpu":
+        print("--cuda: no CUDA device is available; running on the CPU")
+    # <<< shared: device
     demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
     demo, demo_meta = load_demonstrations(demo_path, envs, args)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
@@ -790,7 +804,7 @@ if __name__ == "__main__":
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs, args.init_logstd)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
-    teacher = Teacher(x_dim, args)
+    teacher = Teacher(x_dim, args).to(device)
     teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
     discounted_return = np.zeros(args.num_envs)
@@ -833,7 +847,8 @@ if __name__ == "__main__":
         state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
                  "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
                  "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
-                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()}}
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
+                         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
         state.update(extra_checkpoint_state())
         state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
@@ -868,9 +883,9 @@ if __name__ == "__main__":
                 states = torch.cat([states, expert_ad_states[pick]])
                 targets = torch.cat([targets, expert_ad_targets[pick]])
         else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
-            with teacher_autocast(args):
-                joint = generate(teacher, args.ad_teacher_steps, args.noise_scale,
-                                 num_samples=args.ad_teacher_samples, x_dim=x_dim, chunk_size=args.chunk_size).float()
+            with teacher_autocast(args, device):
+                joint = generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=args.ad_teacher_samples,
+                                 x_dim=x_dim, chunk_size=args.chunk_size).float().cpu()
             states, targets = joint[:, :obs_dim].clamp(-agent.obs_rms.clip, agent.obs_rms.clip), joint[:, state_dim:]
         mean = agent.actor_mean(states)
         student_action = mean if args.ad_action == "mean" else \
@@ -896,6 +911,8 @@ if __name__ == "__main__":
         torch.set_rng_state(resume_state["rng"]["torch"])
         np.random.set_state(resume_state["rng"]["numpy"])
         random.setstate(resume_state["rng"]["random"])
+        if torch.cuda.is_available() and resume_state["rng"]["cuda"]:
+            torch.cuda.set_rng_state_all(resume_state["rng"]["cuda"])
     else:
         save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
     # <<< shared: start-or-resume
@@ -956,13 +973,14 @@ if __name__ == "__main__":
             x_expert = torch.cat([teacher_input(agent.normalize(expert_obs), expert_actions),
                                   absorbing_pair.expand(num_expert_terminations, -1)])
             x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
+            x_expert, x_agent_train = x_expert.to(device), x_agent_train.to(device)
             n_batches = max(1, min(len(x_expert), len(x_agent_train)) // args.disc_batch_size)
             for update in range(args.disc_updates):
                 j = update % n_batches
                 if j == 0:  # a new pass over min(expert, agent) pairs
                     perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))
                 sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
-                with teacher_autocast(args):
+                with teacher_autocast(args, device):
                     t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]],
                                                    args, state_dim)
                 if not torch.isfinite(t_loss):
@@ -1014,7 +1032,7 @@ if __name__ == "__main__":
                 expert_ad_states = agent.normalize(expert_obs[pick])  # as the student sees them
                 expert_teacher_states = teacher_input(expert_ad_states, expert_actions[pick])[:, :state_dim]
                 ad_states = torch.cat([ad_states, expert_teacher_states])
-            with teacher_autocast(args):
+            with teacher_autocast(args, device):
                 ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=ad_states, x_dim=x_dim,
                                       chunk_size=args.chunk_size, sampler=args.ad_sampler)[:, state_dim:].float()
             if args.ad_states == "both":

@@ -41,8 +41,6 @@ class Args:
     """seed of the experiment"""
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=True`"""
-    cuda: bool = False
-    """if toggled, cuda will be used when available"""
     num_threads: int = 1
     """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
     track: bool = False
@@ -513,7 +511,8 @@ if __name__ == "__main__":
         state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
                  "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
                  "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
-                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate()}}
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
+                         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
         state.update(extra_checkpoint_state())
         state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
@@ -551,6 +550,8 @@ if __name__ == "__main__":
         torch.set_rng_state(resume_state["rng"]["torch"])
         np.random.set_state(resume_state["rng"]["numpy"])
         random.setstate(resume_state["rng"]["random"])
+        if torch.cuda.is_available() and resume_state["rng"]["cuda"]:
+            torch.cuda.set_rng_state_all(resume_state["rng"]["cuda"])
     else:
         save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
     # <<< shared: start-or-resume

@@ -264,3 +264,4 @@ def test_bfloat16_inference_matches_float32():
     d16 = fa.estimate_dist_chunked(teacher, x, args)
     assert d16[0].dtype == torch.float32
     assert torch.allclose(d32[0], d16[0], rtol=0.03) and torch.allclose(d32[1], d16[1], rtol=0.03)
+
