@@ -126,7 +126,7 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 # <<< shared: make-env
 
 
-# >>> shared: ppo-agent
+# >>> shared: normaliser
 def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     torch.nn.init.orthogonal_(layer.weight, std)
     torch.nn.init.constant_(layer.bias, bias_const)
@@ -155,8 +155,10 @@ class RunningMeanStd(nn.Module):
     def forward(self, x):
         x = torch.as_tensor(x, dtype=torch.float64)
         return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -self.clip, self.clip).float()
+# <<< shared: normaliser
 
 
+# >>> shared: gaussian-agent
 class Agent(nn.Module):
     """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std (initial value given)."""
 
@@ -211,7 +213,7 @@ def load_model(path, args):
     agent = Agent(ck["obs_dim"], ck["act_dim"], ck["args"]["hidden_size"], ck["args"]["norm_obs"])
     agent.load_state_dict(ck["agent"])
     return agent
-# <<< shared: ppo-agent
+# <<< shared: gaussian-agent
 
 
 # >>> shared: check-flags

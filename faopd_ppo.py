@@ -127,8 +127,6 @@ class Args:
     """the target KL divergence threshold"""
     hidden_size: int = 256
     """width of the student's actor and critic (2 tanh layers; reference: 256)"""
-    init_logstd: float = -1.0
-    """the student's initial log σ, every action dimension (paper: 0, σ = 1; here σ = 0.37: README 'Deviations')"""
     norm_obs: bool = True
     """running mean/std observation normalisation (paper: state_norm True); the teacher uses the same one"""
     norm_obs_until: float = 1.0
@@ -138,6 +136,10 @@ class Args:
     timeout_terminal: bool = False
     """treat time-limit truncations as terminal, without bootstrapping (the reference on locomotion; biased)"""
     # <<< shared: args-ppo
+    # >>> shared: args-gaussian
+    init_logstd: float = -1.0
+    """the student's initial log σ, every action dimension (paper: 0, σ = 1; here σ = 0.37: README 'Deviations')"""
+    # <<< shared: args-gaussian
 
     # --- FA-OPD teacher (paper Table hyp) ---------------------------------------------------------------
     fm_num_steps: int = 100
@@ -387,7 +389,7 @@ def load_checkpoint(path, args):
 # <<< shared: resume
 
 
-# >>> shared: ppo-agent
+# >>> shared: normaliser
 def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     torch.nn.init.orthogonal_(layer.weight, std)
     torch.nn.init.constant_(layer.bias, bias_const)
@@ -416,8 +418,10 @@ class RunningMeanStd(nn.Module):
     def forward(self, x):
         x = torch.as_tensor(x, dtype=torch.float64)
         return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -self.clip, self.clip).float()
+# <<< shared: normaliser
 
 
+# >>> shared: gaussian-agent
 class Agent(nn.Module):
     """Diagonal Gaussian MLP student: state-dependent mean, one global learnable log-std (initial value given)."""
 
@@ -472,7 +476,7 @@ def load_model(path, args):
     agent = Agent(ck["obs_dim"], ck["act_dim"], ck["args"]["hidden_size"], ck["args"]["norm_obs"])
     agent.load_state_dict(ck["agent"])
     return agent
-# <<< shared: ppo-agent
+# <<< shared: gaussian-agent
 
 
 # --- the FA-OPD teacher -------------------------------------------------------------------------------------
@@ -1114,7 +1118,7 @@ if __name__ == "__main__":
             writer.add_scalar("losses/action_distillation", np.mean(ad_losses), global_step)
             ad_losses.clear()
 
-        # >>> shared: iteration-logging
+        # >>> shared: ppo-losses-logging
         writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
         writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
         writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
@@ -1123,6 +1127,8 @@ if __name__ == "__main__":
         writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
         writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
         writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        # <<< shared: ppo-losses-logging
+        # >>> shared: iteration-end
         sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
         writer.add_scalar("charts/SPS", sps, global_step)
         if (iteration - start_iteration) % progress_every == 0:
@@ -1165,4 +1171,4 @@ if __name__ == "__main__":
         print(f"model saved to {model_path}")
     envs.close()
     writer.close()
-    # <<< shared: iteration-logging
+    # <<< shared: iteration-end

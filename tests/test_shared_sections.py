@@ -39,10 +39,13 @@ def scripts():
     return sorted(glob.glob(os.path.join(ROOT, "*.py")))
 
 
-def test_faopd_has_the_shared_sections():
-    names = set(shared_sections(os.path.join(ROOT, "faopd_ppo.py")))
-    assert {"args-plumbing", "args-ppo", "make-env", "demonstrations", "ppo-agent", "rollout", "gae",
-            "ppo-update", "iteration-logging", "checkpointing"} <= names
+def test_the_imitation_scripts_are_ppo_py_plus_their_algorithm():
+    """Every section of the plain PPO (ppo.py) is in each PPO-based imitation script: a diff shows the algorithm."""
+    root = set(shared_sections(os.path.join(ROOT, "ppo.py")))
+    assert {"args-plumbing", "args-ppo", "make-env", "normaliser", "gaussian-agent", "rollout", "gae",
+            "ppo-update", "ppo-step", "iteration-end", "checkpointing"} <= root
+    for script in ("faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"):
+        assert root <= set(shared_sections(os.path.join(ROOT, script))), script
 
 
 def test_shared_sections_are_identical_across_scripts():
