@@ -2,7 +2,9 @@
 PYTHONPATH: NanAfter-v0, whose simulator blows up (observations turn NaN after `after` steps in this process);
 ZeroReward-v0, whose true reward is always 0 (so that any value the critic learns came from the learned reward);
 InstantSuccess-v0, whose every episode succeeds at its first step (and ends there); TransientSuccess-v0, which
-reports success at its third step only and runs on (as gymnasium-robotics' own ids report is_success)."""
+reports success at its third step only and runs on (as gymnasium-robotics' own ids report is_success);
+ContextualBandit-v0, one step per episode: a context c ~ U[−1, 1]², reward −‖a − c/2‖² (a policy head that learns
+reaches ≈ 0 from the untrained ≈ −0.17)."""
 
 import gymnasium as gym
 import numpy as np
@@ -61,3 +63,21 @@ for _id, _entry in (("ZeroReward-v0", ZeroReward), ("InstantSuccess-v0", Instant
                     ("TransientSuccess-v0", TransientSuccess)):
     if _id not in gym.registry:
         gym.register(_id, entry_point=_entry, max_episode_steps=50)
+
+
+class ContextualBandit(gym.Env):
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
+    action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.context = self.np_random.uniform(-1, 1, size=2)
+        return self.context.copy(), {}
+
+    def step(self, action):
+        reward = -float(np.sum((np.asarray(action) - self.context / 2) ** 2))
+        return self.context.copy(), reward, True, False, {}
+
+
+if "ContextualBandit-v0" not in gym.registry:
+    gym.register("ContextualBandit-v0", entry_point=ContextualBandit, max_episode_steps=1)

@@ -1,15 +1,17 @@
-"""RQ4, flow-matching policies trained online: FM-PPO and FPO heads on Maze2d with the true reward,
-and under FA-OPD's learned reward (+ action distillation), against the Gaussian FA-OPD student. Needs
-fm_ppo.py and fpo.py (the FM-policy issue); the runner says so if they are missing."""
+"""RQ4, flow-matching policies trained online, on Maze2d (the shipped demonstrations), 3 seeds, 0.5M env steps:
+(A) the true (sparse) reward: FPO (fpo.py), a Gaussian MLP PPO on the same reward (ppo.py), and FA-OPD;
+(B) FA-OPD's learned reward: the heads under the same teacher. FM-PPO / FM-A2C (fm_ppo.py) and the heads'
+`--reward fa-opd` are not written yet (the FM-policy issue); their entries are added with them.
+
+    python benchmark/run.py fm_heads --workers 2
+"""
 
 STUDY = "fm_heads"
-SEEDS = [1, 2, 3, 4]
-TASKS = {"faopd_envs:Maze2d-v0": {"steps": 5_000_000}}
+SEEDS = [1, 2, 3]
+TASKS = {"faopd_envs:Maze2d-v0": {"steps": 499_712}}  # 122 iterations of 32 × 128
 ALGORITHMS = {
-    "fm-ppo_true-reward": "fm_ppo.py --reward true",
-    "fpo_true-reward": "fpo.py --reward true",
-    "fm-ppo_fa-opd": "fm_ppo.py --reward fa-opd",
-    "fpo_fa-opd": "fpo.py --reward fa-opd",
+    "fpo_true-reward": "fpo.py",
+    "ppo_true-reward": "ppo.py",
     "fa-opd": "faopd_ppo.py",
 }
-COMMON = "--eval-every 250000 --eval-episodes 50"
+COMMON = "--eval-every 50000 --eval-episodes 50"

@@ -1,0 +1,756 @@
+"""FPO: flow-matching policy gradients with PPO's clipped surrogate (McAllister et al., 2025, "Flow Matching Policy
+Gradients"), the flow-matching policy head of FA-OPD's case study (paper: "Adversarial Dual On-Policy Distillation
+from Expressive Teacher", Sec. "Case Study: FM policy with online RL"; reference code github.com/vanzll/FA-OPD).
+
+The policy is a flow over the action, bc_flow.py's convention: a velocity MLP v_θ(a_t, t | s) on the normalised
+state, noise a_0 ~ N(0, σ²I) at t = 0, the action at t = 1, K Euler steps. It has no tractable log-density;
+FPO replaces PPO's likelihood ratio by
+    r_θ = exp( mean_i [ℓ_old(τ_i, ε_i) − ℓ_θ(τ_i, ε_i)] ),   ℓ_θ(τ, ε) = ‖v_θ((1 − τ)·ε + τ·a, τ | s) − (a − ε)‖²,
+the conditional flow-matching loss of the taken action a at N pairs (τ_i, ε_i) drawn once per transition at
+rollout and reused in every epoch, so that r = 1 exactly before the first update (`--fresh-draws` draws new pairs
+at every minibatch instead, the reference's defect, as an ablation). The rest (rollout, GAE, evaluation,
+checkpoints) is ppo.py's code word for word; the deployed policy integrates from a_0 = 0.
+
+    python fpo.py --env-id faopd_envs:Maze2d-v0
+"""
+
+import fcntl
+import hashlib
+import json
+import os
+import random
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.optim as optim
+import tyro
+from torch.utils.tensorboard import SummaryWriter
+
+
+# >>> shared: args-plumbing
+@dataclass
+class Args:
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=True`"""
+    num_threads: int = 1
+    """torch CPU threads (1 is fastest for these small networks and lets runs share cores)"""
+    track: bool = False
+    """if toggled, this experiment will be tracked with Weights and Biases"""
+    wandb_project_name: str = "fa-opd"
+    """the wandb's project name"""
+    wandb_entity: Optional[str] = None
+    """the entity (team) of wandb's project"""
+    capture_video: bool = False
+    """record videos under `videos/{run}/`: the training episodes of env 0 (BC: its final evaluation's, env 0)"""
+    save_model: bool = False
+    """whether to save the final model (with its observation normaliser) into the run folder"""
+    eval_checkpoint: Optional[str] = None
+    """if set, load this saved model, evaluate it for `eval_episodes` episodes, and exit"""
+    resume: Optional[str] = None
+    """resume an interrupted run from its `checkpoint.pt`"""
+    env_id: str = "Hopper-v5"
+    """the id of the environment (any continuous-action gymnasium id, or `module:EnvId`)"""
+    env_kwargs: str = "{}"
+    """JSON dict of keyword arguments for `gym.make`"""
+    eval_episodes: int = 10
+    """number of evaluation episodes (fresh episodes on separate envs)"""
+    # <<< shared: args-plumbing
+    # >>> shared: args-online
+    total_timesteps: int = 1_000_000
+    """total timesteps of the experiments"""
+    eval_every: int = 50_000
+    """evaluate the policy every this many env steps (0: only at the end)"""
+    eval_stochastic: bool = False
+    """evaluate with sampled actions instead of the mean action"""
+    # <<< shared: args-online
+    # --- PPO (ppo.py's, without the Gaussian's entropy and σ) --------------------------------------------
+    num_envs: int = 32
+    """the number of parallel game environments"""
+    num_steps: int = 128
+    """the number of steps to run in each environment per policy rollout"""
+    learning_rate: float = 3e-4
+    """the learning rate of the optimizer"""
+    adam_eps: float = 1e-5
+    """Adam epsilon"""
+    anneal_lr: bool = True
+    """Toggle learning rate annealing for policy and value networks"""
+    gamma: float = 0.99
+    """the discount factor gamma"""
+    gae_lambda: float = 0.95
+    """the lambda for the general advantage estimation"""
+    num_minibatches: int = 32
+    """the number of mini-batches"""
+    update_epochs: int = 10
+    """the K epochs to update the policy"""
+    norm_adv: bool = True
+    """Toggles advantages normalization"""
+    clip_coef: float = 0.05
+    """the surrogate clipping coefficient (FPO authors' code: 0.05)"""
+    vf_coef: float = 0.5
+    """coefficient of the value function"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for the gradient clipping"""
+    target_kl: Optional[float] = None
+    """the target KL divergence threshold"""
+    hidden_size: int = 256
+    """width of the critic (2 tanh layers) and of the velocity MLP"""
+    norm_obs: bool = True
+    """running mean/std observation normalisation"""
+    norm_obs_until: float = 1.0
+    """update the running observation statistics during this fraction of the budget only (1.0: to the end)"""
+    timeout_terminal: bool = False
+    """treat time-limit truncations as terminal, without bootstrapping (biased)"""
+    reward_norm: bool = True
+    """divide rewards by the running std of the discounted return (CleanRL's NormalizeReward)"""
+    reward_clip: float = 10.0
+    """clip |reward| to this value after normalisation (0: no clip)"""
+    # --- the flow policy and FPO ----------------------------------------------------------------------------
+    depth: int = 3
+    """hidden layers of the velocity MLP (bc_flow.py's)"""
+    time_embed_dim: int = 16
+    """size of the sinusoidal embedding of the flow time t"""
+    noise_scale: float = 1.0
+    """σ of the source a_0 ~ N(0, σ²I)"""
+    num_inference_steps: int = 10
+    """K: Euler steps per action (FPO authors' code: 10)"""
+    fpo_num_pairs: int = 8
+    """N: (τ, ε) pairs per transition in the ratio (FPO authors' code: 8)"""
+    fresh_draws: bool = False
+    """draw new (τ, ε) pairs for ℓ_θ at every minibatch, apart from the rollout's ℓ_old (the reference's defect:
+    the ratio is not 1 at identical weights); off: the rollout's pairs are reused in every epoch"""
+
+    # >>> shared: args-derived
+    batch_size: int = 0
+    """the batch size (computed in runtime)"""
+    minibatch_size: int = 0
+    """the mini-batch size (computed in runtime)"""
+    num_iterations: int = 0
+    """the number of iterations (computed in runtime)"""
+    # <<< shared: args-derived
+
+
+# >>> shared: make-env
+def make_env(env_id, env_kwargs, idx, capture_video, run_name):
+    """One env: Dict observations flattened, episode statistics recorded. Actions are clipped to the bounds
+    by the caller, not by a wrapper, so the executed action is explicit and the action space keeps
+    its finite bounds."""
+
+    def thunk():
+        if capture_video and idx == 0:
+            env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+            env = gym.wrappers.RecordVideo(env, f"videos/{run_name}")
+        else:
+            env = gym.make(env_id, **env_kwargs)
+        if isinstance(env.observation_space, gym.spaces.Dict):
+            env = gym.wrappers.FlattenObservation(env)
+        env = gym.wrappers.RecordEpisodeStatistics(env)
+        return env
+
+    return thunk
+
+
+def make_vector_env(args, num_envs, run_name, capture_video=False):
+    """SAME_STEP autoreset: a finished episode's true last observation is in info['final_obs'] and
+    the observation returned with it already belongs to the next episode, so no transition spans two."""
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+        envs = gym.vector.SyncVectorEnv(
+            [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
+            autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
+            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
+        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
+                 f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
+    if not isinstance(envs.single_action_space, gym.spaces.Box):
+        sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
+                 "these scripts need continuous (Box) actions")
+    return envs
+# <<< shared: make-env
+
+
+# >>> shared: evaluation
+def evaluate(act, args, num_episodes, seed, video=None):
+    """Run `num_episodes` fresh episodes, one per env of a separate vector env; `act(raw_obs) -> actions`
+    maps a batch of raw observations to actions. Returns per-episode returns, success flags and lengths.
+    With `video` (a run name), env 0's episodes are recorded under videos/{video}/."""
+    envs = make_vector_env(args, num_episodes, video or "eval", capture_video=video is not None)
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    obs, _ = envs.reset(seed=seed)
+    returns, successes, lengths = np.zeros(num_episodes), np.zeros(num_episodes), np.zeros(num_episodes)
+    running = np.ones(num_episodes, dtype=bool)
+    while running.any():
+        obs, reward, term, trunc, infos = envs.step(np.clip(act(obs), low, high))
+        returns += reward * running
+        lengths += running
+        for key in ("success", "is_success"):
+            if key in infos:
+                successes = np.maximum(successes, np.asarray(infos[key], dtype=float) * running)
+            if "final_info" in infos and key in infos["final_info"]:
+                successes = np.maximum(successes, np.asarray(infos["final_info"][key], dtype=float) * running)
+        running &= ~(term | trunc)
+    envs.close()
+    return returns, successes, lengths
+# <<< shared: evaluation
+
+
+# >>> shared: resume
+# Flags that may differ on --resume (where the output goes, how long to run); every other one must match.
+RESUME_MAY_CHANGE = {"resume", "track", "wandb_project_name", "wandb_entity", "num_threads", "cuda", "save_model",
+                     "capture_video", "total_timesteps", "num_gradient_steps", "num_iterations"}
+
+
+def state_digest(obj, digest=None):
+    """sha256 of a checkpoint's contents, tensors and arrays by their bytes: a corrupted file is refused."""
+    digest = hashlib.sha256() if digest is None else digest
+    if isinstance(obj, torch.Tensor):
+        obj = obj.detach().cpu().contiguous().reshape(-1)
+        digest.update(f"{obj.dtype}{obj.numel()}".encode())
+        digest.update(obj.view(torch.uint8).numpy().tobytes())
+    elif isinstance(obj, np.ndarray):
+        digest.update(f"{obj.dtype}{obj.shape}".encode() + obj.tobytes())
+    elif isinstance(obj, dict):
+        for key in sorted(obj, key=str):
+            digest.update(repr(key).encode())
+            state_digest(obj[key], digest)
+    elif isinstance(obj, (list, tuple)):
+        digest.update(f"{type(obj).__name__}{len(obj)}".encode())
+        for item in obj:
+            state_digest(item, digest)
+    else:
+        digest.update(repr(obj).encode())
+    return digest
+
+
+def load_checkpoint(path, args):
+    """The state a --resume checkpoint holds; a one-line exit if it is missing or corrupted, or was written by
+    another script or with other flags."""
+    if not os.path.isfile(path):
+        sys.exit(f"error: --resume {path!r} is not a file; pass the checkpoint.pt of an interrupted run")
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+        expected = state.pop("sha256")
+    except Exception as e:  # not a torch file, or not one of our checkpoints
+        sys.exit(f"error: --resume {path!r} is not a checkpoint of this code ({type(e).__name__}); pass the "
+                 "checkpoint.pt of an interrupted run")
+    if state_digest(state).hexdigest() != expected:
+        sys.exit(f"error: --resume {path!r} is corrupted (its checksum does not match); start the run afresh")
+    script = os.path.basename(__file__)
+    if state.get("script") != script:
+        sys.exit(f"error: --resume {path!r} was written by {state.get('script')}, not {script}; resume it with that")
+    for key, value in vars(args).items():
+        if key not in RESUME_MAY_CHANGE and key in state["args"] and state["args"][key] != value:
+            sys.exit(f"error: --resume {path!r} was made with --{key.replace('_', '-')} {state['args'][key]!r}, "
+                     f"not {value!r}; resume with the flags the run was started with")
+    return state
+# <<< shared: resume
+
+
+# >>> shared: normaliser
+def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
+    torch.nn.init.orthogonal_(layer.weight, std)
+    torch.nn.init.constant_(layer.bias, bias_const)
+    return layer
+
+
+class RunningMeanStd(nn.Module):
+    """Running observation mean/var (parallel Welford); a module so the statistics save with the model."""
+
+    def __init__(self, shape, epsilon=1e-4, clip=10.0):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(epsilon, dtype=torch.float64))
+        self.clip = clip
+
+    def update(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        batch_mean, batch_var, batch_count = x.mean(0), x.var(0, unbiased=False), x.shape[0]
+        delta, tot = batch_mean - self.mean, self.count + batch_count
+        self.mean += delta * batch_count / tot
+        m2 = self.var * self.count + batch_var * batch_count + delta**2 * self.count * batch_count / tot
+        self.var.copy_(m2 / tot)
+        self.count.copy_(tot)
+
+    def forward(self, x):
+        x = torch.as_tensor(x, dtype=torch.float64)
+        return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -self.clip, self.clip).float()
+# <<< shared: normaliser
+
+
+# --- the flow policy --------------------------------------------------------------------------------------
+def time_embedding(t, dim):
+    """Sinusoidal features of the flow time t ∈ [0, 1] (bc_flow.py's)."""
+    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2, device=t.device))
+    angles = t[:, None] * freqs[None] * np.pi
+    return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
+
+
+class FlowAgent(nn.Module):
+    """a | s by a K-step Euler flow from a_0 ~ N(0, σ²I) (t = 0) to the action (t = 1), and a value MLP; the
+    interface of ppo.py's Gaussian Agent (normalize, act, get_value, get_action_and_value) so that the shared
+    rollout drives it. It has no log-probability: get_action_and_value returns 0 in its place."""
+
+    def __init__(self, obs_dim, act_dim, args):
+        super().__init__()
+        self.obs_rms = RunningMeanStd(obs_dim)
+        self.norm_obs, self.act_dim = args.norm_obs, act_dim
+        self.time_dim, self.noise_scale, self.num_steps = args.time_embed_dim, args.noise_scale, args.num_inference_steps
+        self.critic = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, args.hidden_size)), nn.Tanh(),
+            layer_init(nn.Linear(args.hidden_size, args.hidden_size)), nn.Tanh(),
+            layer_init(nn.Linear(args.hidden_size, 1), std=1.0),
+        )
+        layers, d = [], act_dim + obs_dim + 2 * (args.time_embed_dim // 2)
+        for _ in range(args.depth):
+            layers += [nn.Linear(d, args.hidden_size), nn.SiLU()]
+            d = args.hidden_size
+        self.velocity_net = nn.Sequential(*layers, nn.Linear(d, act_dim))
+
+    def normalize(self, raw_obs):
+        """Raw observations → the policy's input; never updates the statistics."""
+        return self.obs_rms(raw_obs) if self.norm_obs else torch.as_tensor(raw_obs, dtype=torch.float32)
+
+    def velocity(self, a_t, t, s):
+        return self.velocity_net(torch.cat([a_t, time_embedding(t, self.time_dim), s], 1))
+
+    def sample(self, s, a0):
+        """Integrate da/dt = v(a, t | s) from a0 at t = 0 to t = 1 with K Euler steps."""
+        a = a0
+        for k in range(self.num_steps):
+            a = a + self.velocity(a, torch.full((len(s),), k / self.num_steps), s) / self.num_steps
+        return a
+
+    def act(self, raw_obs, stochastic=False):
+        """Deployment: raw observations (batch) → actions (numpy); from a_0 = 0 unless `stochastic`."""
+        with torch.no_grad():
+            s = self.normalize(raw_obs)
+            a0 = self.noise_scale * torch.randn(len(s), self.act_dim) if stochastic else torch.zeros(len(s), self.act_dim)
+            return self.sample(s, a0).numpy()
+
+    def get_value(self, x):
+        return self.critic(x)
+
+    def get_action_and_value(self, x, action=None):
+        if action is None:
+            action = self.sample(x, self.noise_scale * torch.randn(len(x), self.act_dim))
+        return action, torch.zeros(len(x)), None, self.critic(x)
+
+    def flow_losses(self, s, actions, taus, noises):
+        """ℓ_θ(τ, ε) = ‖v_θ((1 − τ)·ε + τ·a, τ | s) − (a − ε)‖² for each transition's N pairs:
+        s (B, obs), actions (B, act), taus (B, N), noises (B, N, act) → (B, N)."""
+        B, N = taus.shape
+        a = actions[:, None].expand(-1, N, -1)
+        a_t = (1 - taus[..., None]) * noises + taus[..., None] * a
+        v = self.velocity(a_t.reshape(B * N, -1), taus.reshape(-1), s.repeat_interleave(N, 0))
+        return (v.view(B, N, -1) - (a - noises)).pow(2).sum(2)
+
+
+def draw_pairs(n, args, act_dim):
+    """N (τ, ε) pairs for each of n transitions: τ ~ U(0, 1), ε ~ N(0, σ²I)."""
+    return torch.rand(n, args.fpo_num_pairs), args.noise_scale * torch.randn(n, args.fpo_num_pairs, act_dim)
+
+
+def save_model(path, agent, args, **extra):
+    """The policy with its observation normaliser (`obs_rms.*` in the state dict), its sizes and `extra`."""
+    torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features, "act_dim": agent.act_dim,
+                "args": vars(args), **extra}, path + ".tmp")
+    os.replace(path + ".tmp", path)  # atomic: a kill never leaves half a model
+
+
+def load_model(path, args):
+    ck = torch.load(path, weights_only=False, map_location="cpu")
+    saved = Args(**{k: v for k, v in ck["args"].items() if k in Args.__dataclass_fields__})
+    agent = FlowAgent(ck["obs_dim"], ck["act_dim"], saved)
+    agent.load_state_dict(ck["agent"])
+    return agent
+
+
+# >>> shared: check-flags
+FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+
+
+def check_flags(args, rules):
+    """Before any work: a one-line exit that names the first flag whose value no run can use. `rules` maps a
+    requirement of FLAG_TESTS to the names it applies to (space-separated; None values are not checked)."""
+    for need, names in rules.items():
+        for name in names.split():
+            value = getattr(args, name)
+            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+                sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError:
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
+                 "'{\"init_noise_ratio\": 1.5}'")
+# <<< shared: check-flags
+
+
+def check_args(args):
+    check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
+                              "hidden_size num_threads depth time_embed_dim num_inference_steps fpo_num_pairs",
+                       "≥ 0": "eval_every vf_coef reward_clip",
+                       "> 0": "adam_eps clip_coef max_grad_norm target_kl noise_scale",
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+    if args.num_minibatches > args.num_envs * args.num_steps:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
+                 f"{args.num_envs * args.num_steps}); use at most that many")
+
+
+if __name__ == "__main__":
+    # >>> shared: setup
+    args = tyro.cli(Args)
+    check_args(args)
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(args.num_threads)
+    if args.capture_video:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering
+    safe_env = args.env_id.replace(":", "_").replace("/", "_")
+
+    if args.eval_checkpoint:
+        agent = load_model(args.eval_checkpoint, args)
+        returns, successes, _ = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
+                                      seed=args.seed + 10_000)
+        print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
+              f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
+        sys.exit(0)
+
+    run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    envs = make_vector_env(args, args.num_envs, run_name, args.capture_video)
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
+    action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
+    # <<< shared: setup
+    # >>> shared: logging
+    resume_state = load_checkpoint(args.resume, args) if args.resume else None
+    if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
+        run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
+    else:
+        run_dir = os.path.join("runs", run_name)
+    os.makedirs(run_dir, exist_ok=True)
+    run_lock = open(os.path.join(run_dir, "run.lock"), "w")
+    try:  # held until this process ends: two processes never write one run
+        fcntl.flock(run_lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        sys.exit(f"error: another process is writing {run_dir}; let it end (or stop it), then --resume")
+    if args.track:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
+                   config=vars(args), name=run_name, monitor_gym=True, save_code=True)
+    writer = SummaryWriter(run_dir)
+    writer.add_text("hyperparameters", "|param|value|\n|-|-|\n%s" % "\n".join(
+        f"|{key}|{value}|" for key, value in vars(args).items()))
+    eval_csv = os.path.join(run_dir, "eval.csv")
+    eval_columns = {"return_mean": "eval/return", "return_std": None, "success_rate": "eval/success_rate",
+                    "length_mean": "eval/length", "sampled_return_mean": "eval/sampled_return",
+                    "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
+                    "sampled_length_mean": None, "episodes": None}
+    previous_wall_s = resume_state["wall_s"] if resume_state else 0.0  # wall-clock before this process
+    if resume_state and os.path.exists(eval_csv):  # a row written after the checkpoint is redone, not repeated
+        with open(eval_csv) as f:
+            kept = f.readlines()[:1 + resume_state["eval_rows"]]
+        with open(eval_csv, "w") as f:
+            f.writelines(kept)
+    else:
+        with open(eval_csv, "w") as f:
+            f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")
+
+    def evaluate_and_log(act, global_step, act_sampled=None, video=None):
+        """Evaluation episodes of the deployed policy `act` and, if given, of the sampling policy `act_sampled`
+        (the same episodes' seeds) → eval/*, a row of eval.csv; returns the row as a dict."""
+        summary = {}
+        for prefix, policy in (("", act), ("sampled_", act_sampled)):
+            if policy is None:
+                continue
+            with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift training's random stream
+                returns, successes, lengths = evaluate(policy, args, args.eval_episodes, seed=args.seed + 10_000,
+                                                       video=video if policy is act else None)
+            summary.update({f"{prefix}return_mean": float(returns.mean()), f"{prefix}return_std": float(returns.std()),
+                            f"{prefix}success_rate": float(successes.mean()),
+                            f"{prefix}length_mean": float(lengths.mean())})
+        summary["episodes"] = len(returns)
+        for key, tag in eval_columns.items():
+            if tag and key in summary:
+                writer.add_scalar(tag, summary[key], global_step)
+        with open(eval_csv, "a") as f:
+            f.write(",".join([str(global_step), *(f"{summary[k]:.4f}" if isinstance(summary.get(k), float)
+                                                  else str(summary.get(k, "")) for k in eval_columns),
+                              f"{previous_wall_s + time.time() - start_time:.1f}"]) + "\n")
+        return summary
+    # <<< shared: logging
+    agent = FlowAgent(obs_dim, act_dim, args)
+    optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
+    return_rms = RunningMeanStd(())  # running std of the discounted return, for --reward-norm
+    discounted_return = np.zeros(args.num_envs)
+
+    # >>> shared: storage
+    obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
+    raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
+    actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
+    logprobs = torch.zeros((args.num_steps, args.num_envs))
+    rewards = torch.zeros((args.num_steps, args.num_envs))
+    ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
+    terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
+    truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
+    values = torch.zeros((args.num_steps, args.num_envs))
+    # <<< shared: storage
+    global_step, start_iteration = 0, 1
+    if resume_state:
+        agent.load_state_dict(resume_state["agent"])
+        optimizer.load_state_dict(resume_state["optimizer"])
+        return_rms.load_state_dict(resume_state["return_rms"])
+        global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1
+        print(f"resumed {run_name} at step {global_step}")
+
+    def extra_checkpoint_state():
+        return {"return_rms": return_rms.state_dict(), "best_eval_score": best_eval_score, "sps": sps}
+
+    # >>> shared: checkpointing
+    def save_checkpoint(iteration):
+        """Everything that shapes the rest of the run, with its checksum, written atomically (an interruption
+        never leaves half a file)."""
+        with open(eval_csv) as f:
+            eval_rows = len(f.readlines()) - 1  # a resumed run drops rows written after this checkpoint
+        state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
+                 "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
+                 "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
+                         "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
+        state.update(extra_checkpoint_state())
+        state["sha256"] = state_digest(state).hexdigest()
+        tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
+
+    def stop(message):
+        """Leave with the last good checkpoint on disk and a one-line message that says what to do."""
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second signal must not cut the clean exit short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        writer.close()
+        envs.close()
+        checkpoint = os.path.join(run_dir, "checkpoint.pt")
+        sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
+
+    def on_signal(signum, frame):  # SIGTERM (a runner, a scheduler) or Ctrl-C, wherever it lands
+        stop("interrupted")
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    # <<< shared: checkpointing
+    # >>> shared: ppo-start
+    start_time, time_outside_training = time.time(), 0.0
+    steps_at_start, sps = global_step, resume_state["sps"] if resume_state else 0
+    recent_returns = []  # the training episodes' true returns since the last progress line
+    progress_every = 1 if sys.stdout.isatty() else 10  # iterations between progress lines (a log file: fewer)
+    best_eval_score = resume_state["best_eval_score"] if resume_state else -np.inf
+    best_path = os.path.join(run_dir, "best.cleanrl_model")
+    if resume_state and os.path.exists(best_path):  # a best saved after the checkpoint: only a better one replaces it
+        best_eval_score = max(best_eval_score, torch.load(best_path, weights_only=False).get("score", -np.inf))
+    # <<< shared: ppo-start
+    # >>> shared: start-or-resume
+    if resume_state:  # the random streams go on where the checkpoint left them
+        torch.set_rng_state(resume_state["rng"]["torch"])
+        np.random.set_state(resume_state["rng"]["numpy"])
+        random.setstate(resume_state["rng"]["random"])
+        if torch.cuda.is_available() and resume_state["rng"]["cuda"]:
+            torch.cuda.set_rng_state_all(resume_state["rng"]["cuda"])
+    else:
+        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint
+    # <<< shared: start-or-resume
+    # >>> shared: rollout
+    next_obs_raw, _ = envs.reset(seed=args.seed + global_step)
+    iteration = start_iteration
+    for iteration in range(start_iteration, args.num_iterations + 1):
+        if args.anneal_lr:
+            frac = 1.0 - (iteration - 1.0) / args.num_iterations
+            optimizer.param_groups[0]["lr"] = frac * args.learning_rate
+
+        for step in range(0, args.num_steps):
+            global_step += args.num_envs
+            if args.norm_obs and global_step <= args.norm_obs_until * args.total_timesteps:
+                agent.obs_rms.update(next_obs_raw)
+            raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
+            obs[step] = agent.normalize(next_obs_raw)
+            with torch.no_grad():
+                action, logprob, _, value = agent.get_action_and_value(obs[step])
+                values[step] = value.flatten()
+            actions[step], logprobs[step] = action, logprob
+            env_action = np.clip(action.numpy(), action_low, action_high)
+            env_actions[step] = torch.as_tensor(env_action)
+            next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
+            rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
+            ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
+            terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
+            truncation_bootstrap[step] = 0.0
+            real_next_obs = next_obs_raw.copy()  # with a finished episode's true last observation
+            if "final_obs" in infos:
+                done_envs = np.nonzero(infos["_final_obs"])[0]
+                real_next_obs[done_envs] = np.stack(infos["final_obs"][done_envs])
+                # Bootstrap on truncation, not on termination: V of the true last observation.
+                cut = done_envs[truncations[done_envs] & ~terminations[done_envs]]
+                if len(cut) and not args.timeout_terminal:
+                    with torch.no_grad():
+                        final_value = agent.get_value(agent.normalize(real_next_obs[cut])).flatten()
+                    truncation_bootstrap[step, cut] = args.gamma * final_value
+                fi = infos["final_info"]
+                for i in np.nonzero(fi.get("_episode", []))[0]:
+                    writer.add_scalar("charts/episodic_return", fi["episode"]["r"][i], global_step)
+                    recent_returns.append(float(fi["episode"]["r"][i]))
+                    writer.add_scalar("charts/episodic_length", fi["episode"]["l"][i], global_step)
+                for key in ("success", "is_success"):
+                    for i in np.nonzero(fi.get("_" + key, []))[0]:
+                        writer.add_scalar("charts/success", float(fi[key][i]), global_step)
+        # <<< shared: rollout
+        # >>> shared: reward-scaling
+        if args.reward_norm:
+            for step in range(args.num_steps):
+                discounted_return = discounted_return * args.gamma + rewards[step].numpy()
+                return_rms.update(discounted_return)
+                discounted_return *= 1.0 - ends[step].numpy()
+            rewards /= torch.sqrt(return_rms.var.float() + 1e-8)
+        if args.reward_clip > 0:
+            rewards.clamp_(-args.reward_clip, args.reward_clip)
+        # <<< shared: reward-scaling
+        # >>> shared: gae
+        with torch.no_grad():
+            next_value = agent.get_value(agent.normalize(next_obs_raw)).reshape(1, -1)
+            advantages = torch.zeros_like(rewards)
+            lastgaelam = 0
+            for t in reversed(range(args.num_steps)):
+                nextvalues = next_value if t == args.num_steps - 1 else values[t + 1]
+                nextnonterminal = 1.0 - ends[t]
+                delta = (rewards[t] + truncation_bootstrap[t] + args.gamma * nextvalues * nextnonterminal
+                         - values[t])
+                advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+            returns = advantages + values
+
+        b_obs = obs.reshape((-1, obs_dim))
+        b_logprobs = logprobs.reshape(-1)
+        b_actions = actions.reshape((-1, act_dim))
+        b_advantages = advantages.reshape(-1)
+        b_returns = returns.reshape(-1)
+        b_values = values.reshape(-1)
+        # <<< shared: gae
+        # --- FPO: the rollout's (τ, ε) pairs and their flow-matching losses under the rollout's policy ------
+        b_taus, b_noises = draw_pairs(args.batch_size, args, act_dim)
+        with torch.no_grad():
+            b_old_losses = agent.flow_losses(b_obs, b_actions, b_taus, b_noises)
+
+        b_inds = np.arange(args.batch_size)
+        clipfracs, ratios_at_start = [], None
+        for epoch in range(args.update_epochs):
+            np.random.shuffle(b_inds)
+            for start in range(0, args.batch_size, args.minibatch_size):
+                mb_inds = b_inds[start:start + args.minibatch_size]
+                taus, noises = draw_pairs(len(mb_inds), args, act_dim) if args.fresh_draws else \
+                    (b_taus[mb_inds], b_noises[mb_inds])
+                losses = agent.flow_losses(b_obs[mb_inds], b_actions[mb_inds], taus, noises)
+                logratio = (b_old_losses[mb_inds] - losses).mean(1)  # FPO's log-ratio
+                ratio = logratio.exp()
+                with torch.no_grad():
+                    old_approx_kl = (-logratio).mean()
+                    approx_kl = ((ratio - 1) - logratio).mean()
+                    clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                    if ratios_at_start is None:  # the first minibatch, before any update: 1 unless --fresh-draws
+                        ratios_at_start = ratio.clone()
+                mb_advantages = b_advantages[mb_inds]
+                if args.norm_adv:
+                    mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+                pg_loss1 = -mb_advantages * ratio
+                pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                newvalue = agent.get_value(b_obs[mb_inds]).view(-1)
+                v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+                loss = pg_loss + v_loss * args.vf_coef
+                # >>> shared: ppo-step
+                if not torch.isfinite(loss):
+                    stop(f"error: PPO loss is {loss.item()} at step {global_step}")
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                optimizer.step()
+            if args.target_kl is not None and approx_kl > args.target_kl:
+                break
+        if not all(torch.isfinite(p).all() for p in agent.parameters()):  # before they act or are checkpointed
+            stop(f"error: the student's weights diverged (inf or NaN) at step {global_step}")
+
+        y_pred, y_true = b_values.numpy(), b_returns.numpy()
+        var_y = np.var(y_true)
+        explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+        # <<< shared: ppo-step
+        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+        writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
+        writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
+        writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+        writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+        writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        writer.add_scalar("losses/flow_loss", b_old_losses.mean().item(), global_step)
+        writer.add_scalar("losses/ratio_deviation_at_start", (ratios_at_start - 1).abs().max().item(), global_step)
+        writer.add_scalar("losses/clipfrac_at_start",
+                          ((ratios_at_start - 1).abs() > args.clip_coef).float().mean().item(), global_step)
+        # >>> shared: iteration-end
+        sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
+        writer.add_scalar("charts/SPS", sps, global_step)
+        if (iteration - start_iteration) % progress_every == 0:
+            minutes_left = (time.time() - start_time) / (iteration - start_iteration + 1) / 60 * (
+                args.num_iterations - iteration)
+            episodes = f"{np.mean(recent_returns):.1f}" if recent_returns else "–"
+            print(f"step {global_step:,} of {args.num_iterations * args.batch_size:,}, SPS {sps}, training "
+                  f"episodes' return {episodes}, ≈ {minutes_left:.1f} min left", flush=True)
+            recent_returns.clear()
+
+        last_iteration = iteration == args.num_iterations
+        if (args.eval_every and global_step // args.eval_every > (global_step - args.batch_size) // args.eval_every
+                and not last_iteration):
+            eval_start = time.time()
+            ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                                  act_sampled=lambda o: agent.act(o, True))
+            print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
+                  f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+                  f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
+            if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
+                best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
+                save_model(best_path, agent, args, score=best_eval_score, global_step=global_step)
+            time_outside_training += time.time() - eval_start
+        save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
+
+    ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
+                          act_sampled=lambda o: agent.act(o, True))
+    final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
+             **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time}
+    with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
+        json.dump(final, f, indent=1)
+    os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
+    save_checkpoint(args.num_iterations)  # now counting the final row: a longer --total-timesteps extends the run
+    print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
+          f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
+          f"{ev['sampled_success_rate']:.2f}), SPS {sps}")
+    if args.save_model:
+        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
+        save_model(model_path, agent, args)
+        print(f"model saved to {model_path}")
+    envs.close()
+    writer.close()
+    # <<< shared: iteration-end

@@ -1,0 +1,69 @@
+"""fpo.py: the flow-matching losses behind its ratio, the ratio exactly 1 before the first update (and not with
+the reference's fresh draws), the K-step Euler policy, and learning a contextual bandit."""
+
+import csv
+import os
+
+import pytest
+import torch
+
+import fpo
+from conftest import run_dirs, run_script, scalar_series
+
+BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--num-steps", "16", "--num-minibatches",
+          "4", "--update-epochs", "4", "--eval-episodes", "50", "--no-reward-norm", "--learning-rate", "1e-3",
+          "--hidden-size", "64", "--num-threads", "1"]
+
+
+def tiny_agent(**overrides):
+    args = fpo.Args(hidden_size=16, depth=2, num_inference_steps=3, **overrides)
+    return fpo.FlowAgent(3, 2, args), args
+
+
+def test_flow_losses_match_a_hand_computation():
+    torch.manual_seed(0)
+    agent, args = tiny_agent()
+    s, a = torch.randn(4, 3), torch.randn(4, 2)
+    taus, noises = fpo.draw_pairs(4, args, 2)
+    losses = agent.flow_losses(s, a, taus, noises)
+    assert losses.shape == (4, args.fpo_num_pairs)
+    for b in range(4):
+        for i in range(args.fpo_num_pairs):
+            tau, eps = taus[b, i], noises[b, i]
+            a_t = (1 - tau) * eps + tau * a[b]
+            v = agent.velocity(a_t[None], tau[None], s[b][None])[0]
+            assert torch.allclose(losses[b, i], ((v - (a[b] - eps)) ** 2).sum(), atol=1e-5)
+
+
+def test_the_policy_integrates_k_euler_steps():
+    torch.manual_seed(0)
+    agent, _ = tiny_agent()
+    s, a0 = torch.randn(5, 3), torch.randn(5, 2)
+    a = a0.clone()
+    for k in range(3):  # by hand: a ← a + v(a, k/K | s)/K
+        a = a + agent.velocity(a, torch.full((5,), k / 3), s) / 3
+    assert torch.allclose(agent.sample(s, a0), a, atol=1e-6)
+
+
+@pytest.mark.parametrize("fresh_draws", [False, True])
+def test_the_ratio_is_one_before_the_first_update_unless_draws_are_fresh(tmp_path, fake_env_demos, fresh_draws):
+    proc = run_script("fpo.py", *BANDIT, "--total-timesteps", "512", "--eval-every", "0",
+                      *(["--fresh-draws"] if fresh_draws else []), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    deviation = scalar_series(run_dir, "losses/ratio_deviation_at_start")
+    clipped = scalar_series(run_dir, "losses/clipfrac_at_start")
+    assert len(deviation) == 2 and scalar_series(run_dir, "losses/clipfrac")
+    if fresh_draws:  # the reference's defect: most ratios already outside the 0.05 clip at identical weights
+        assert min(clipped) > 0.5
+    else:
+        assert max(deviation) < 1e-5 and max(clipped) == 0.0
+
+
+def test_fpo_learns_a_contextual_bandit(tmp_path, fake_env_demos):
+    """Reward −‖a − c/2‖², c ~ U[−1, 1]²: the zero action earns −E‖c/2‖² = −1/6; FPO must get close to 0."""
+    proc = run_script("fpo.py", *BANDIT, "--total-timesteps", "8192", "--eval-every", "0", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
+    assert float(final["return_mean"]) > -0.01 and float(final["sampled_return_mean"]) > -0.05, final
