@@ -141,9 +141,8 @@ class Args:
     """the student's initial log σ, every action dimension (paper: 0, σ = 1; here σ = 0.37: README 'Deviations')"""
     # <<< shared: args-gaussian
 
-    # --- FA-OPD teacher (paper Table hyp) ---------------------------------------------------------------
-    fm_num_steps: int = 100
-    """K: Euler steps of FM generation (the action targets of action distillation)"""
+    # >>> shared: args-teacher
+    # --- the FA-OPD teacher and its reward (paper Table hyp) ----------------------------------------------
     discrim_depth: int = 4
     """hidden layers of the teacher's velocity network v_θ"""
     discrim_num_unit: int = 128
@@ -196,6 +195,17 @@ class Args:
     """divide rewards by the running std of the discounted return (paper: False; reference: True)"""
     reward_clip: float = 0.0
     """clip |reward| to this value after offset/normalisation (0: no clip)"""
+    norm_init_from_demos: bool = True
+    """start the running observation statistics from the expert states (then only student visits update them)"""
+    chunk_size: int = 16384
+    """rows per teacher forward pass (batched, chunked; 16384 measured fastest here)"""
+    teacher_dtype: Literal["auto", "float32", "bfloat16"] = "auto"
+    """compute dtype of the teacher's passes (training, reward, inpainting): `float32`, `bfloat16` (autocast;
+    weights and optimiser stay float32), or `auto` (bfloat16 where the CPU has AVX512-BF16/AMX: ≈2× faster)"""
+    # <<< shared: args-teacher
+    # --- action distillation ---------------------------------------------------------------------------
+    fm_num_steps: int = 100
+    """K: Euler steps of FM generation (the action targets of action distillation)"""
     beta: float = 2.0
     """β: weight of the action-distillation MSE (paper: 2)"""
     ad_action: Literal["mean", "sample"] = "mean"
@@ -215,13 +225,6 @@ class Args:
     """with --ad-states teacher: joint samples per PPO minibatch"""
     ad_teacher_steps: int = 40
     """with --ad-states teacher: Euler steps per joint sample"""
-    norm_init_from_demos: bool = True
-    """start the running observation statistics from the expert states (then only student visits update them)"""
-    chunk_size: int = 16384
-    """rows per teacher forward pass (batched, chunked; 16384 measured fastest here)"""
-    teacher_dtype: Literal["auto", "float32", "bfloat16"] = "auto"
-    """compute dtype of the teacher's passes (training, reward, inpainting): `float32`, `bfloat16` (autocast;
-    weights and optimiser stay float32), or `auto` (bfloat16 where the CPU has AVX512-BF16/AMX: ≈2× faster)"""
 
     # >>> shared: args-derived
     batch_size: int = 0
@@ -479,6 +482,7 @@ def load_model(path, args):
 # <<< shared: gaussian-agent
 
 
+# >>> shared: teacher
 # --- the FA-OPD teacher -------------------------------------------------------------------------------------
 def time_embedding(t, dim):
     """Sinusoidal features of the flow time t ∈ [0, 1]; dim=2 gives the reference's (sin, cos) code."""
@@ -574,7 +578,7 @@ def estimate_dist_chunked(teacher, x1, args):
     """estimate_dist over a large batch, in chunks of ~chunk_size teacher rows (the rollout's reward), on the
     teacher's device; the result on x1's."""
     rows_per_chunk = max(1, args.chunk_size // (2 * args.num_samples))  # each row: S samples × 2 labels
-    device = next(teacher.parameters()).device
+    device = next(teacher.parameters(), torch.zeros(())).device  # (a parameterless oracle: the CPU)
     with teacher_autocast(args, device):
         parts = [estimate_dist(teacher, x1[i:i + rows_per_chunk].to(device), args.num_samples, args.noise_scale,
                                args.dist_reduction, args.common_random_numbers)
@@ -589,6 +593,33 @@ def discriminator_logit(dist0, dist1, temperature):
     return (dist0 - dist1) / temperature
 
 
+def teacher_loss(teacher, x_expert, x_agent, args, state_dim, fit_conditional):
+    """BCE of D (expert → 1, agent → 0, paper Eq. disc) plus the c=1 flow-matching loss on expert pairs
+    (expert_loss_rate) and, if set, on agent pairs (agent_loss_rate). With S = 1 the c=1 error of a pair *is*
+    its flow-matching loss, so the BCE's forward pass supplies both. With `fit_conditional` (FA-OPD's action
+    targets by `--ad-sampler conditional`) the c=1 flow of a | s (state part clean) is fitted on the expert pairs
+    too, at the same weight."""
+    d0, d1 = estimate_dist(teacher, torch.cat([x_expert, x_agent]), args.train_num_samples, args.noise_scale,
+                           args.dist_reduction, args.common_random_numbers)  # one pass for all four
+    n = len(x_expert)
+    d0_e, d1_e, d0_a, d1_a = d0[:n], d1[:n], d0[n:], d1[n:]
+    logit_e = discriminator_logit(d0_e, d1_e, args.temperature)
+    logit_a = discriminator_logit(d0_a, d1_a, args.temperature)
+    bce = (F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))
+           + F.binary_cross_entropy_with_logits(logit_a, torch.zeros_like(logit_a)))
+    loss = bce + args.expert_loss_rate * d1_e.mean() + args.agent_loss_rate * d1_a.mean()
+    stats = {"bce": bce.item(), "fm_expert": d1_e.mean().item(), "D_expert": torch.sigmoid(logit_e).mean().item(),
+             "D_agent": torch.sigmoid(logit_a).mean().item()}
+    if fit_conditional:
+        fm_conditional = conditional_flow_matching_error(teacher, x_expert, state_dim, args.noise_scale,
+                                                         args.dist_reduction).mean()
+        loss = loss + args.expert_loss_rate * fm_conditional
+        stats["fm_expert_conditional"] = fm_conditional.item()
+    return loss, stats
+# <<< shared: teacher
+
+
+# --- action distillation: the teacher's samples a_G ~ G_θ(· | s, c=1) ----------------------------------------
 @torch.no_grad()
 def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_dim=None, chunk_size=8192,
              sampler="conditional"):
@@ -601,7 +632,7 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
     Computed on the teacher's device; the result there too (with `states`: on theirs)."""
     if states is not None:
         num_samples = len(states)
-    device, out = next(teacher.parameters()).device, []
+    device, out = next(teacher.parameters(), torch.zeros(())).device, []
     for i in range(0, num_samples, chunk_size):
         n = min(chunk_size, num_samples - i)
         x0 = noise_scale * torch.randn(n, x_dim, device=device)
@@ -622,30 +653,6 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
                     x[:, :k] = (1 - t_next) * x0[:, :k] + t_next * s
         out.append(x)
     return torch.cat(out).to(states.device) if states is not None else torch.cat(out)
-
-
-def teacher_loss(teacher, x_expert, x_agent, args, state_dim):
-    """BCE of D (expert → 1, agent → 0, paper Eq. disc) plus the c=1 flow-matching loss on expert pairs
-    (expert_loss_rate) and, if set, on agent pairs (agent_loss_rate). With S = 1 the c=1 error of a pair *is*
-    its flow-matching loss, so the BCE's forward pass supplies both. With `--ad-sampler conditional` the c=1
-    flow of a | s (state part clean) is fitted on the expert pairs too, at the same weight."""
-    d0, d1 = estimate_dist(teacher, torch.cat([x_expert, x_agent]), args.train_num_samples, args.noise_scale,
-                           args.dist_reduction, args.common_random_numbers)  # one pass for all four
-    n = len(x_expert)
-    d0_e, d1_e, d0_a, d1_a = d0[:n], d1[:n], d0[n:], d1[n:]
-    logit_e = discriminator_logit(d0_e, d1_e, args.temperature)
-    logit_a = discriminator_logit(d0_a, d1_a, args.temperature)
-    bce = (F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))
-           + F.binary_cross_entropy_with_logits(logit_a, torch.zeros_like(logit_a)))
-    loss = bce + args.expert_loss_rate * d1_e.mean() + args.agent_loss_rate * d1_a.mean()
-    stats = {"bce": bce.item(), "fm_expert": d1_e.mean().item(), "D_expert": torch.sigmoid(logit_e).mean().item(),
-             "D_agent": torch.sigmoid(logit_a).mean().item()}
-    if args.ad_sampler == "conditional" and args.beta > 0 and args.ad_states != "teacher":
-        fm_conditional = conditional_flow_matching_error(teacher, x_expert, state_dim, args.noise_scale,
-                                                         args.dist_reduction).mean()
-        loss = loss + args.expert_loss_rate * fm_conditional
-        stats["fm_expert_conditional"] = fm_conditional.item()
-    return loss, stats
 
 
 # >>> shared: check-flags
@@ -685,13 +692,20 @@ def check_ppo_flags(args):
 # <<< shared: check-ppo-flags
 
 
+# >>> shared: check-teacher-flags
+def check_teacher_flags(args):
+    """The FA-OPD teacher's flags (see check_flags)."""
+    check_flags(args, {"≥ 1": "discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
+                              "reward_update_freq num_samples train_num_samples chunk_size",
+                       "≥ 0": "disc_updates expert_loss_rate logit_clip reward_clip",
+                       "> 0": "disc_lr temperature noise_scale"})
+# <<< shared: check-teacher-flags
+
+
 def check_args(args):
     check_ppo_flags(args)
-    check_flags(args, {"≥ 1": "fm_num_steps discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
-                              "reward_update_freq num_samples train_num_samples ad_teacher_samples ad_teacher_steps "
-                              "chunk_size",
-                       "≥ 0": "disc_updates expert_loss_rate logit_clip reward_clip beta",
-                       "> 0": "disc_lr temperature noise_scale"})
+    check_teacher_flags(args)
+    check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta"})
 
 
 if __name__ == "__main__":
@@ -729,6 +743,7 @@ if __name__ == "__main__":
     if args.cuda and device.type == "cpu":
         print("--cuda: no CUDA device is available; running on the CPU")
     # <<< shared: device
+    # >>> shared: teacher-setup
     demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
     demo, demo_meta = load_demonstrations(demo_path, envs, args)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
@@ -746,6 +761,7 @@ if __name__ == "__main__":
     def teacher_input(states_norm, acts):
         """x = (s_norm, [absorbing flag 0], a), the teacher's joint vector of ordinary pairs."""
         return torch.cat([states_norm, torch.zeros(len(states_norm), flag_dim), acts], 1)
+    # <<< shared: teacher-setup
 
     # >>> shared: logging
     resume_state = load_checkpoint(args.resume, args) if args.resume else None
@@ -808,8 +824,11 @@ if __name__ == "__main__":
 
     agent = Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs, args.init_logstd)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
+    # >>> shared: teacher-init
     teacher = Teacher(x_dim, args).to(device)
     teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)
+    # <<< shared: teacher-init
+    teacher_fits_conditional = args.ad_sampler == "conditional" and args.beta > 0 and args.ad_states != "teacher"
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
     discounted_return = np.zeros(args.num_envs)
 
@@ -966,6 +985,7 @@ if __name__ == "__main__":
         # <<< shared: rollout
 
         # --- FA-OPD teacher: update, then the rollout's reward and action targets --------------------
+        # >>> shared: teacher-update
         teacher_start = time.time()
         b_raw_obs = raw_obs.reshape(-1, obs_dim)
         states_norm = agent.normalize(b_raw_obs)
@@ -986,7 +1006,7 @@ if __name__ == "__main__":
                 sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
                 with teacher_autocast(args, device):
                     t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]],
-                                                   args, state_dim)
+                                                   args, state_dim, teacher_fits_conditional)
                 if not torch.isfinite(t_loss):
                     stop(f"error: teacher loss is {t_loss.item()} at step {global_step}")
                 teacher_optimizer.zero_grad()
@@ -1001,6 +1021,7 @@ if __name__ == "__main__":
         logit = discriminator_logit(dist0, dist1, args.temperature)
         writer.add_scalar("teacher/Dist0", dist0[:-1].mean().item(), global_step)
         writer.add_scalar("teacher/Dist1", dist1[:-1].mean().item(), global_step)
+        # <<< shared: teacher-update
         # >>> shared: learned-reward
         # `logit`: the rollout's pairs, then the absorbing pair (last row).
         learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit

@@ -75,11 +75,11 @@ def test_discriminator_and_reward_identity():
 
 def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
     torch.manual_seed(3)
-    args = small_args(train_num_samples=1, expert_loss_rate=0.0, ad_sampler="inpaint")
+    args = small_args(train_num_samples=1, expert_loss_rate=0.0)
     teacher = fa.Teacher(3, args)
     xe, xa = torch.randn(64, 3), torch.randn(64, 3) + 2
     torch.manual_seed(4)
-    loss, stats = fa.teacher_loss(teacher, xe, xa, args, state_dim=2)
+    loss, stats = fa.teacher_loss(teacher, xe, xa, args, state_dim=2, fit_conditional=False)
     torch.manual_seed(4)  # the same draws again, by hand
     d0, d1 = fa.estimate_dist(teacher, torch.cat([xe, xa]), 1, args.noise_scale, args.dist_reduction)
     d0e, d1e, d0a, d1a = d0[:64], d1[:64], d0[64:], d1[64:]
@@ -88,13 +88,12 @@ def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
     assert torch.allclose(loss, manual, rtol=1e-4)
     args.expert_loss_rate = 1.0
     torch.manual_seed(4)
-    loss_fm, _ = fa.teacher_loss(teacher, xe, xa, args, state_dim=2)
+    loss_fm, _ = fa.teacher_loss(teacher, xe, xa, args, state_dim=2, fit_conditional=False)
     assert torch.allclose(loss_fm - loss, d1e.mean(), rtol=1e-4)
     # The conditional sampler's flow of a | s adds its own term on expert pairs: by hand, the action part on its
     # straight path with the state clean (t_s = 1), scored on the action coordinates only.
-    args.ad_sampler = "conditional"
     torch.manual_seed(4)
-    loss_cond, stats = fa.teacher_loss(teacher, xe, xa, args, state_dim=2)
+    loss_cond, stats = fa.teacher_loss(teacher, xe, xa, args, state_dim=2, fit_conditional=True)
     torch.manual_seed(4)
     fa.estimate_dist(teacher, torch.cat([xe, xa]), 1, args.noise_scale, args.dist_reduction)  # same draws
     t = torch.rand(64)
@@ -189,7 +188,7 @@ def test_trained_teacher_samples_a_given_s():
     for _ in range(2500):
         expert = torch.randn(256, 2, generator=gen) @ chol.T
         agent = torch.randn(256, 2, generator=gen) + torch.tensor([0.0, 1.5])
-        loss, _ = fa.teacher_loss(teacher, expert, agent, args, state_dim=1)
+        loss, _ = fa.teacher_loss(teacher, expert, agent, args, state_dim=1, fit_conditional=True)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -216,7 +215,7 @@ def two_mode_teacher():
     opt = torch.optim.Adam(teacher.parameters(), lr=2e-3)
     for _ in range(1500):
         loss, _ = fa.teacher_loss(teacher, two_mode_batch(256, gen), two_mode_batch(256, gen, anti=True), args,
-                                  state_dim=1)
+                                  state_dim=1, fit_conditional=True)
         opt.zero_grad()
         loss.backward()
         opt.step()
