@@ -9,10 +9,15 @@ FPO replaces PPO's likelihood ratio by
 the conditional flow-matching loss of the taken action a at N pairs (τ_i, ε_i) drawn once per transition at
 rollout and reused in every epoch, so that r = 1 exactly before the first update (`--fresh-draws` draws new pairs
 at every minibatch instead, the reference's defect, as an ablation). The rest (rollout, GAE, evaluation,
-checkpoints) is ppo.py's code word for word; the deployed policy integrates from a_0 = 0.
+checkpoints) is ppo.py's code word for word; the deployed policy integrates from a_0 = 0. The reward is the
+environment's (`--reward true`) or FA-OPD's learned one (`--reward fa-opd`: faopd_ppo.py's teacher, its update and
+reward, word for word, from the task's demonstrations; no action distillation).
 
     python fpo.py --env-id faopd_envs:Maze2d-v0
+    python fpo.py --env-id faopd_envs:Maze2d-v0 --reward fa-opd
 """
+
+import contextlib
 
 import fcntl
 import hashlib
@@ -23,12 +28,13 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional
 
 import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
+import torch.nn.functional as F
 import torch.optim as optim
 import tyro
 from torch.utils.tensorboard import SummaryWriter
@@ -111,17 +117,13 @@ class Args:
     """update the running observation statistics during this fraction of the budget only (1.0: to the end)"""
     timeout_terminal: bool = False
     """treat time-limit truncations as terminal, without bootstrapping (biased)"""
-    reward_norm: bool = True
-    """divide rewards by the running std of the discounted return (CleanRL's NormalizeReward)"""
-    reward_clip: float = 10.0
-    """clip |reward| to this value after normalisation (0: no clip)"""
     # --- the flow policy and FPO ----------------------------------------------------------------------------
     depth: int = 3
     """hidden layers of the velocity MLP (bc_flow.py's)"""
-    time_embed_dim: int = 16
-    """size of the sinusoidal embedding of the flow time t"""
-    noise_scale: float = 1.0
-    """σ of the source a_0 ~ N(0, σ²I)"""
+    policy_time_embed_dim: int = 16
+    """size of the sinusoidal embedding of the policy's flow time t"""
+    policy_noise_scale: float = 1.0
+    """σ of the policy's source a_0 ~ N(0, σ²I)"""
     num_inference_steps: int = 10
     """K: Euler steps per action (FPO authors' code: 10)"""
     fpo_num_pairs: int = 8
@@ -129,6 +131,79 @@ class Args:
     fresh_draws: bool = False
     """draw new (τ, ε) pairs for ℓ_θ at every minibatch, apart from the rollout's ℓ_old (the reference's defect:
     the ratio is not 1 at identical weights); off: the rollout's pairs are reused in every epoch"""
+    reward: Literal["true", "fa-opd"] = "true"
+    """the environment's reward, or FA-OPD's learned one (the teacher's flags below, faopd_ppo.py's defaults)"""
+    # >>> shared: args-demos
+    demo_path: Optional[str] = None
+    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
+    # <<< shared: args-demos
+    # >>> shared: args-cuda
+    cuda: bool = False
+    """if toggled, cuda is used when available, for the teacher/discriminator (BC: the policy), the
+    networks with heavy batched passes; the student and the envs stay on the CPU"""
+    # <<< shared: args-cuda
+    # >>> shared: args-teacher
+    # --- the FA-OPD teacher and its reward (paper Table hyp) ----------------------------------------------
+    discrim_depth: int = 4
+    """hidden layers of the teacher's velocity network v_θ"""
+    discrim_num_unit: int = 128
+    """hidden width of v_θ"""
+    teacher_arch: Literal["mlp", "resnet"] = "mlp"
+    """`mlp` (paper: depth × width SiLU MLP) or `resnet` (reference: input layer + 3 residual LayerNorm/SiLU
+    blocks; use with --discrim-num-unit 1024 --label-repeat 10 --time-embed-dim 2)"""
+    time_embed_dim: int = 16
+    """size of the sinusoidal embedding of each flow time, t_s of the state part and t of the action part
+    (reference: 2)"""
+    label_repeat: int = 1
+    """the one-hot label c is repeated this many times in the input (reference: 10 on locomotion)"""
+    disc_lr: float = 1e-3
+    """learning rate of the teacher (paper: 1e-4; reference: 1e-3 goal tasks, 1e-4 locomotion; README)"""
+    disc_batch_size: int = 256
+    """teacher minibatch (expert and agent pairs each; reference: 128)"""
+    disc_updates: int = 150
+    """teacher minibatch steps per teacher update, a fixed count so that its cost does not grow with the dataset
+    (passes over min(expert, agent) pairs, reshuffled after each; reference: one pass; README 'Deviations')"""
+    reward_update_freq: int = 1
+    """update the teacher every this many PPO iterations (paper: 1)"""
+    expert_loss_rate: float = 1.0
+    """weight of the c=1 flow-matching loss on expert pairs, keeping the generator valid (paper: 1.0)"""
+    agent_loss_rate: float = 0.0
+    """weight of the c=1 flow-matching loss on agent pairs (paper: −1.0, ambiguous and unbounded; README)"""
+    num_samples: int = 100
+    """S: Monte-Carlo samples of (t, x0) for Dist in the reward (paper: 100), stratified in t"""
+    train_num_samples: int = 1
+    """Monte-Carlo samples of Dist in the teacher's training loss (1 is unbiased)"""
+    common_random_numbers: bool = True
+    """use the same (t, x0) draws for Dist(x|0) and Dist(x|1) (variance reduction; off: independent draws)"""
+    temperature: float = 0.1
+    """τ of the discriminator softmax (paper: 0.1)"""
+    noise_scale: float = 0.5
+    """σ of the FM source x0 ~ N(0, σ²I) (paper: 0.5; reference: 1.0)"""
+    dist_reduction: Literal["mean", "sum"] = "mean"
+    """`mean` over the joint dimensions (reference; the paper's reported Dist ranges) or `sum` (paper's ‖·‖²)"""
+    logit_clip: float = 5.0
+    """clip the reward logit to ±logit_clip before the offset (0: no clip)"""
+    reward_offset: float = 5.0
+    """constant added to every reward (paper: 0; reference: +20 on Hopper/Walker2d). With --absorbing it changes
+    no policy's ranking (every return shifts by offset/(1 − γ)) but sets where the values sit: equal to
+    --logit-clip, a clearly non-expert pair and a failure's absorbing state earn 0, so the values start near the
+    critic's initial 0 (README 'Terminations'); without --absorbing it pays dying what a non-expert pair earns"""
+    absorbing: bool = True
+    """absorbing states (DAC): a termination leads to an absorbing state that the teacher scores like any pair
+    (expert terminations are its expert absorbing pairs), and the return collects its reward r_abs/(1 − γ);
+    off: a termination ends the return at 0 (README 'Terminations')"""
+    reward_norm: bool = False
+    """divide rewards by the running std of the discounted return (paper: False; reference: True)"""
+    reward_clip: float = 0.0
+    """clip |reward| to this value after offset/normalisation (0: no clip)"""
+    norm_init_from_demos: bool = True
+    """start the running observation statistics from the expert states (then only student visits update them)"""
+    chunk_size: int = 16384
+    """rows per teacher forward pass (batched, chunked; 16384 measured fastest here)"""
+    teacher_dtype: Literal["auto", "float32", "bfloat16"] = "auto"
+    """compute dtype of the teacher's passes (training, reward, inpainting): `float32`, `bfloat16` (autocast;
+    weights and optimiser stay float32), or `auto` (bfloat16 where the CPU has AVX512-BF16/AMX: ≈2× faster)"""
+    # <<< shared: args-teacher
 
     # >>> shared: args-derived
     batch_size: int = 0
@@ -177,6 +252,46 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
                  "these scripts need continuous (Box) actions")
     return envs
 # <<< shared: make-env
+
+
+# >>> shared: demonstrations
+def load_demonstrations(path, envs, args):
+    """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
+    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    act_dim = int(np.prod(envs.single_action_space.shape))
+    if not os.path.isfile(path):
+        sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
+                 f"--env-id <env>` or pass --demo-path")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            demo = {k: data[k] for k in data.files}
+        metadata = json.loads(str(demo.get("metadata", "{}")))
+    except Exception as e:  # zip, pickle or JSON errors all mean the same thing to the user
+        sys.exit(f"error: demonstration file {path!r} is malformed ({type(e).__name__}: {e}); re-create it with "
+                 "collect_experts.py")
+    missing = [k for k in ("observations", "actions") if k not in demo]
+    if missing:
+        sys.exit(f"error: demonstration file {path!r} lacks {missing}; re-create it with collect_experts.py")
+    obs, act = demo["observations"], demo["actions"]
+    if obs.ndim != 2 or act.ndim != 2 or len(obs) != len(act) or len(obs) == 0:
+        sys.exit(f"error: demonstration file {path!r} has observations {obs.shape} and actions {act.shape}; "
+                 "expected (N, obs_dim) and (N, act_dim) with the same N > 0")
+    if obs.shape[1] != obs_dim or act.shape[1] != act_dim:
+        sys.exit(f"error: demonstrations {path!r} have obs/action dims {obs.shape[1]}/{act.shape[1]} but the env "
+                 f"has {obs_dim}/{act_dim}; pass the demo file made for this --env-id (metadata says "
+                 f"{metadata.get('env_id', 'unknown')})")
+    if not (np.isfinite(obs).all() and np.isfinite(act).all()):
+        sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
+    if metadata.get("env_id", args.env_id) != args.env_id:
+        sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
+                 "pass the file made for this env (or make one with collect_experts.py)")
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    if (act < low - 1e-5).any() or (act > high + 1e-5).any():
+        sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
+                 f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
+    return demo, metadata
+# <<< shared: demonstrations
 
 
 # >>> shared: evaluation
@@ -288,14 +403,144 @@ class RunningMeanStd(nn.Module):
 # <<< shared: normaliser
 
 
-# --- the flow policy --------------------------------------------------------------------------------------
+# >>> shared: teacher
+# --- the FA-OPD teacher -------------------------------------------------------------------------------------
 def time_embedding(t, dim):
-    """Sinusoidal features of the flow time t ∈ [0, 1] (bc_flow.py's)."""
-    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), dim // 2, device=t.device))
+    """Sinusoidal features of the flow time t ∈ [0, 1]; dim=2 gives the reference's (sin, cos) code."""
+    half = max(dim // 2, 1)
+    freqs = torch.exp(torch.linspace(0.0, np.log(100.0), half, device=t.device)) if half > 1 else \
+        torch.ones(1, device=t.device)
     angles = t[:, None] * freqs[None] * np.pi
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=1)
 
 
+class Teacher(nn.Module):
+    """Label-conditioned velocity field v_θ(x_t, t | c) over the joint x = (s_norm, a) (paper Eq. dist). It is
+    given the flow time of the state part, t_s, and of the action part, t, apart (UniDiffuser-style): t_s = t is
+    the paper's joint flow (Dist, the reward), t_s = 1 the flow of a | s with the state clean (action targets)."""
+
+    def __init__(self, x_dim, args):
+        super().__init__()
+        self.time_dim, self.label_repeat = args.time_embed_dim, args.label_repeat
+        in_dim = x_dim + 4 * (args.time_embed_dim // 2 if args.time_embed_dim > 1 else 1) + 2 * args.label_repeat
+        width, self.arch = args.discrim_num_unit, args.teacher_arch
+        if self.arch == "mlp":
+            layers, d = [], in_dim
+            for _ in range(args.discrim_depth):
+                layers += [nn.Linear(d, width), nn.SiLU()]
+                d = width
+            self.net = nn.Sequential(*layers, nn.Linear(d, x_dim))
+        elif self.arch == "resnet":
+            self.inp = nn.Linear(in_dim, width)
+            self.blocks = nn.ModuleList(nn.Sequential(nn.LayerNorm(width), nn.SiLU(), nn.Linear(width, width))
+                                        for _ in range(3))
+            self.out = nn.Sequential(nn.LayerNorm(width), nn.SiLU(), nn.Linear(width, x_dim))
+        else:
+            raise ValueError(f"unknown --teacher-arch {self.arch!r}; use mlp or resnet")
+
+    def forward(self, x_t, t, c, t_state=None):
+        """x_t: (B, x_dim); t: (B,) the action part's time; c: (B,) in {0, 1}; t_state: (B,), default t."""
+        label = F.one_hot(c.long(), 2).float().repeat(1, self.label_repeat)
+        t_state = t if t_state is None else t_state
+        h = torch.cat([x_t, time_embedding(t_state, self.time_dim), time_embedding(t, self.time_dim), label], dim=1)
+        if self.arch == "mlp":
+            return self.net(h)
+        h = self.inp(h)
+        for block in self.blocks:
+            h = h + block(h)
+        return self.out(h)
+
+
+def flow_matching_error(teacher, x1, t, x0, c, reduction):
+    """Per-row ‖v_θ(x_t, t | c) − (x1 − x0)‖² on the straight (OT) path x_t = (1 − t)·x0 + t·x1."""
+    x_t = (1 - t[:, None]) * x0 + t[:, None] * x1
+    err = (teacher(x_t, t, c) - (x1 - x0)).pow(2)
+    return err.sum(1) if reduction == "sum" else err.mean(1)
+
+
+def estimate_dist(teacher, x1, num_samples, noise_scale, reduction, common_random_numbers=True, stratified=True):
+    """Monte-Carlo Dist_θ(x | c) for both labels (paper Eq. dist, Appendix G): mean over S draws of
+    (t, x0), t stratified as t_i = (i + U_i) / S; all S samples of all rows, both labels, in one teacher pass.
+    Returns (dist0, dist1), each of shape (B,). Differentiable (the teacher's loss uses it with S = 1)."""
+    B, S = len(x1), num_samples
+    n_draws = 1 if common_random_numbers else 2                           # CRN: one (t, x0) draw for both
+    u = torch.rand(n_draws, B, S, device=x1.device)
+    t = ((torch.arange(S, device=x1.device) + u) / S if stratified else u).reshape(n_draws, B * S)
+    rows = x1.repeat_interleave(S, dim=0)                                 # (B·S, dim), row b repeated S times
+    x0 = noise_scale * torch.randn(n_draws, *rows.shape, device=x1.device)
+    t, x0 = t.expand(2, -1).reshape(-1), x0.expand(2, -1, -1).reshape(-1, rows.shape[1])
+    c = torch.arange(2, device=x1.device).repeat_interleave(B * S)      # label 0 rows, then label 1 rows
+    err = flow_matching_error(teacher, rows.repeat(2, 1), t, x0, c, reduction)
+    dist = err.view(2, B, S).mean(2)
+    return dist[0], dist[1]
+
+
+def conditional_flow_matching_error(teacher, x1, state_dim, noise_scale, reduction):
+    """Per-row flow-matching error of the c=1 flow of a | s: the state part stays clean (t_s = 1), the action
+    part is on the straight path a_t = (1 − t)·a0 + t·a, and only the action velocity is scored."""
+    n = len(x1)
+    t, a = torch.rand(n, device=x1.device), x1[:, state_dim:]
+    a0 = noise_scale * torch.randn_like(a)
+    x_t = torch.cat([x1[:, :state_dim], (1 - t[:, None]) * a0 + t[:, None] * a], 1)
+    ones = torch.ones(n, device=x1.device)
+    err = (teacher(x_t, t, ones, t_state=ones)[:, state_dim:] - (a - a0)).pow(2)
+    return err.sum(1) if reduction == "sum" else err.mean(1)
+
+
+def teacher_autocast(args, device):
+    """Autocast context for the teacher's passes on `device` (see --teacher-dtype)."""
+    bf16_fast = torch.cuda.is_bf16_supported() if device.type == "cuda" else torch.cpu._is_avx512_bf16_supported()
+    use_bf16 = args.teacher_dtype == "bfloat16" or (args.teacher_dtype == "auto" and bf16_fast)
+    return torch.autocast(device.type, dtype=torch.bfloat16) if use_bf16 else contextlib.nullcontext()
+
+
+@torch.no_grad()
+def estimate_dist_chunked(teacher, x1, args):
+    """estimate_dist over a large batch, in chunks of ~chunk_size teacher rows (the rollout's reward), on the
+    teacher's device; the result on x1's."""
+    rows_per_chunk = max(1, args.chunk_size // (2 * args.num_samples))  # each row: S samples × 2 labels
+    device = next(teacher.parameters(), torch.zeros(())).device  # (a parameterless oracle: the CPU)
+    with teacher_autocast(args, device):
+        parts = [estimate_dist(teacher, x1[i:i + rows_per_chunk].to(device), args.num_samples, args.noise_scale,
+                               args.dist_reduction, args.common_random_numbers)
+                 for i in range(0, len(x1), rows_per_chunk)]
+    dist0, dist1 = torch.cat([p[0] for p in parts]), torch.cat([p[1] for p in parts])
+    return dist0.float().to(x1.device), dist1.float().to(x1.device)
+
+
+def discriminator_logit(dist0, dist1, temperature):
+    """logit of D = exp(−Dist1/τ) / (exp(−Dist1/τ) + exp(−Dist0/τ)) (paper Eq. D); also the reward
+    r = log D − log(1 − D) = (Dist0 − Dist1) / τ (Eq. reward_eq)."""
+    return (dist0 - dist1) / temperature
+
+
+def teacher_loss(teacher, x_expert, x_agent, args, state_dim, fit_conditional):
+    """BCE of D (expert → 1, agent → 0, paper Eq. disc) plus the c=1 flow-matching loss on expert pairs
+    (expert_loss_rate) and, if set, on agent pairs (agent_loss_rate). With S = 1 the c=1 error of a pair *is*
+    its flow-matching loss, so the BCE's forward pass supplies both. With `fit_conditional` (FA-OPD's action
+    targets by `--ad-sampler conditional`) the c=1 flow of a | s (state part clean) is fitted on the expert pairs
+    too, at the same weight."""
+    d0, d1 = estimate_dist(teacher, torch.cat([x_expert, x_agent]), args.train_num_samples, args.noise_scale,
+                           args.dist_reduction, args.common_random_numbers)  # one pass for all four
+    n = len(x_expert)
+    d0_e, d1_e, d0_a, d1_a = d0[:n], d1[:n], d0[n:], d1[n:]
+    logit_e = discriminator_logit(d0_e, d1_e, args.temperature)
+    logit_a = discriminator_logit(d0_a, d1_a, args.temperature)
+    bce = (F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))
+           + F.binary_cross_entropy_with_logits(logit_a, torch.zeros_like(logit_a)))
+    loss = bce + args.expert_loss_rate * d1_e.mean() + args.agent_loss_rate * d1_a.mean()
+    stats = {"bce": bce.item(), "fm_expert": d1_e.mean().item(), "D_expert": torch.sigmoid(logit_e).mean().item(),
+             "D_agent": torch.sigmoid(logit_a).mean().item()}
+    if fit_conditional:
+        fm_conditional = conditional_flow_matching_error(teacher, x_expert, state_dim, args.noise_scale,
+                                                         args.dist_reduction).mean()
+        loss = loss + args.expert_loss_rate * fm_conditional
+        stats["fm_expert_conditional"] = fm_conditional.item()
+    return loss, stats
+# <<< shared: teacher
+
+
+# --- the flow policy (its flow time embedded as the teacher's) ---------------------------------------------
 class FlowAgent(nn.Module):
     """a | s by a K-step Euler flow from a_0 ~ N(0, σ²I) (t = 0) to the action (t = 1), and a value MLP; the
     interface of ppo.py's Gaussian Agent (normalize, act, get_value, get_action_and_value) so that the shared
@@ -305,13 +550,14 @@ class FlowAgent(nn.Module):
         super().__init__()
         self.obs_rms = RunningMeanStd(obs_dim)
         self.norm_obs, self.act_dim = args.norm_obs, act_dim
-        self.time_dim, self.noise_scale, self.num_steps = args.time_embed_dim, args.noise_scale, args.num_inference_steps
+        self.time_dim, self.noise_scale = args.policy_time_embed_dim, args.policy_noise_scale
+        self.num_steps = args.num_inference_steps
         self.critic = nn.Sequential(
             layer_init(nn.Linear(obs_dim, args.hidden_size)), nn.Tanh(),
             layer_init(nn.Linear(args.hidden_size, args.hidden_size)), nn.Tanh(),
             layer_init(nn.Linear(args.hidden_size, 1), std=1.0),
         )
-        layers, d = [], act_dim + obs_dim + 2 * (args.time_embed_dim // 2)
+        layers, d = [], act_dim + obs_dim + 2 * (args.policy_time_embed_dim // 2)
         for _ in range(args.depth):
             layers += [nn.Linear(d, args.hidden_size), nn.SiLU()]
             d = args.hidden_size
@@ -358,7 +604,7 @@ class FlowAgent(nn.Module):
 
 def draw_pairs(n, args, act_dim):
     """N (τ, ε) pairs for each of n transitions: τ ~ U(0, 1), ε ~ N(0, σ²I)."""
-    return torch.rand(n, args.fpo_num_pairs), args.noise_scale * torch.randn(n, args.fpo_num_pairs, act_dim)
+    return torch.rand(n, args.fpo_num_pairs), args.policy_noise_scale * torch.randn(n, args.fpo_num_pairs, act_dim)
 
 
 def save_model(path, agent, args, **extra):
@@ -399,15 +645,26 @@ def check_flags(args, rules):
 # <<< shared: check-flags
 
 
+# >>> shared: check-teacher-flags
+def check_teacher_flags(args):
+    """The FA-OPD teacher's flags (see check_flags)."""
+    check_flags(args, {"≥ 1": "discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
+                              "reward_update_freq num_samples train_num_samples chunk_size",
+                       "≥ 0": "disc_updates expert_loss_rate logit_clip reward_clip",
+                       "> 0": "disc_lr temperature noise_scale"})
+# <<< shared: check-teacher-flags
+
+
 def check_args(args):
     check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
-                              "hidden_size num_threads depth time_embed_dim num_inference_steps fpo_num_pairs",
-                       "≥ 0": "eval_every vf_coef reward_clip",
-                       "> 0": "adam_eps clip_coef max_grad_norm target_kl noise_scale",
+                              "hidden_size num_threads depth policy_time_embed_dim num_inference_steps fpo_num_pairs",
+                       "≥ 0": "eval_every vf_coef",
+                       "> 0": "adam_eps clip_coef max_grad_norm target_kl policy_noise_scale",
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
     if args.num_minibatches > args.num_envs * args.num_steps:
         sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
                  f"{args.num_envs * args.num_steps}); use at most that many")
+    check_teacher_flags(args)
 
 
 if __name__ == "__main__":
@@ -440,6 +697,31 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
+    # >>> shared: device
+    device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
+    if args.cuda and device.type == "cpu":
+        print("--cuda: no CUDA device is available; running on the CPU")
+    # <<< shared: device
+    if args.reward == "fa-opd":
+        # >>> shared: teacher-setup
+        demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
+        demo, demo_meta = load_demonstrations(demo_path, envs, args)
+        expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
+        expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
+        # Absorbing states (DAC): the teacher's state part gets a flag, 1 only in the absorbing pair (state 0,
+        # flag 1, action 0); each expert trajectory that ends by termination adds one expert absorbing pair.
+        flag_dim = int(args.absorbing)
+        state_dim, x_dim = obs_dim + flag_dim, obs_dim + flag_dim + act_dim
+        absorbing_pair = torch.zeros(1, x_dim)
+        absorbing_pair[0, obs_dim:state_dim] = 1.0
+        num_expert_terminations = int(np.sum(demo.get("terminations", 0))) if args.absorbing else 0
+        print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')}; "
+              f"{num_expert_terminations} end by termination)")
+
+        def teacher_input(states_norm, acts):
+            """x = (s_norm, [absorbing flag 0], a), the teacher's joint vector of ordinary pairs."""
+            return torch.cat([states_norm, torch.zeros(len(states_norm), flag_dim), acts], 1)
+        # <<< shared: teacher-setup
     # >>> shared: logging
     resume_state = load_checkpoint(args.resume, args) if args.resume else None
     if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
@@ -500,6 +782,12 @@ if __name__ == "__main__":
     # <<< shared: logging
     agent = FlowAgent(obs_dim, act_dim, args)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
+    if args.reward == "fa-opd":
+        # >>> shared: teacher-init
+        teacher = Teacher(x_dim, args).to(device)
+        teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)
+        # <<< shared: teacher-init
+        teacher_fits_conditional = False  # no action distillation: the teacher needs no flow of a | s
     return_rms = RunningMeanStd(())  # running std of the discounted return, for --reward-norm
     discounted_return = np.zeros(args.num_envs)
 
@@ -516,15 +804,22 @@ if __name__ == "__main__":
     values = torch.zeros((args.num_steps, args.num_envs))
     # <<< shared: storage
     global_step, start_iteration = 0, 1
+    if args.reward == "fa-opd" and args.norm_init_from_demos and args.norm_obs and not resume_state:
+        agent.obs_rms.update(expert_obs)
     if resume_state:
         agent.load_state_dict(resume_state["agent"])
         optimizer.load_state_dict(resume_state["optimizer"])
         return_rms.load_state_dict(resume_state["return_rms"])
+        if args.reward == "fa-opd":
+            teacher.load_state_dict(resume_state["teacher"])
+            teacher_optimizer.load_state_dict(resume_state["teacher_optimizer"])
         global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1
         print(f"resumed {run_name} at step {global_step}")
 
     def extra_checkpoint_state():
-        return {"return_rms": return_rms.state_dict(), "best_eval_score": best_eval_score, "sps": sps}
+        teacher_state = {"teacher": teacher.state_dict(), "teacher_optimizer": teacher_optimizer.state_dict()} \
+            if args.reward == "fa-opd" else {}
+        return {"return_rms": return_rms.state_dict(), "best_eval_score": best_eval_score, "sps": sps, **teacher_state}
 
     # >>> shared: checkpointing
     def save_checkpoint(iteration):
@@ -622,6 +917,62 @@ if __name__ == "__main__":
                     for i in np.nonzero(fi.get("_" + key, []))[0]:
                         writer.add_scalar("charts/success", float(fi[key][i]), global_step)
         # <<< shared: rollout
+
+        if args.reward == "fa-opd":  # FA-OPD's learned reward replaces the true one (faopd_ppo.py's code)
+            # >>> shared: teacher-update
+            teacher_start = time.time()
+            b_raw_obs = raw_obs.reshape(-1, obs_dim)
+            states_norm = agent.normalize(b_raw_obs)
+            x_agent = teacher_input(states_norm, env_actions.reshape(-1, act_dim))
+            num_agent_terminations = int(terms.sum()) if args.absorbing else 0
+            if (iteration - 1) % args.reward_update_freq == 0:
+                # Expert states go through the student's normaliser, without updating it; each termination,
+                # the expert's and this rollout's, adds one absorbing pair to its side.
+                x_expert = torch.cat([teacher_input(agent.normalize(expert_obs), expert_actions),
+                                      absorbing_pair.expand(num_expert_terminations, -1)])
+                x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
+                x_expert, x_agent_train = x_expert.to(device), x_agent_train.to(device)
+                n_batches = max(1, min(len(x_expert), len(x_agent_train)) // args.disc_batch_size)
+                for update in range(args.disc_updates):
+                    j = update % n_batches
+                    if j == 0:  # a new pass over min(expert, agent) pairs
+                        perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))
+                    sl = slice(j * args.disc_batch_size, (j + 1) * args.disc_batch_size)
+                    with teacher_autocast(args, device):
+                        t_loss, t_stats = teacher_loss(teacher, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]],
+                                                       args, state_dim, teacher_fits_conditional)
+                    if not torch.isfinite(t_loss):
+                        stop(f"error: teacher loss is {t_loss.item()} at step {global_step}")
+                    teacher_optimizer.zero_grad()
+                    t_loss.backward()
+                    teacher_optimizer.step()
+                for key, value in t_stats.items():
+                    writer.add_scalar(f"teacher/{key}", value, global_step)
+                writer.add_scalar("teacher/loss", t_loss.item(), global_step)
+            # Reward of the whole rollout (and of the absorbing pair, the last row) with the teacher as it is
+            # after its update.
+            dist0, dist1 = estimate_dist_chunked(teacher, torch.cat([x_agent, absorbing_pair]), args)
+            logit = discriminator_logit(dist0, dist1, args.temperature)
+            writer.add_scalar("teacher/Dist0", dist0[:-1].mean().item(), global_step)
+            writer.add_scalar("teacher/Dist1", dist1[:-1].mean().item(), global_step)
+            # <<< shared: teacher-update
+            # >>> shared: learned-reward
+            # `logit`: the rollout's pairs, then the absorbing pair (last row).
+            learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit
+            learned_reward = learned_reward + args.reward_offset
+            learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]
+            clip_binds = (logit[:-1].abs() >= args.logit_clip).float().mean().item() if args.logit_clip > 0 else 0.0
+            writer.add_scalar("teacher/reward_mean", learned_reward.mean().item(), global_step)
+            writer.add_scalar("teacher/reward_std", learned_reward.std().item(), global_step)
+            writer.add_scalar("teacher/logit_clip_fraction", clip_binds, global_step)
+            rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))
+            if args.absorbing:
+                # After a termination the return collects r_abs at every later step: Σ_k γ^k r_abs = γ r_abs/(1 − γ)
+                # beyond the terminal step's own reward (DAC).
+                writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
+                rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
+            # <<< shared: learned-reward
+            writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
         # >>> shared: reward-scaling
         if args.reward_norm:
             for step in range(args.num_steps):

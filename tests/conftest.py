@@ -20,7 +20,8 @@ TINY = ["--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2", "--upd
 
 # Fast teacher/discriminator settings per script, for tests where only the plumbing matters.
 FAST = {"faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"],
-        "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"]}
+        "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"],
+        "fpo.py": ["--reward", "fa-opd", "--num-samples", "8", "--disc-updates", "2"]}
 
 
 def run_script(script, *args, cwd, timeout=300, background=False):

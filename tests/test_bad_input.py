@@ -30,6 +30,8 @@ OTHER_CASES = {
     "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
                    (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object")],
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1")],
+    "fpo.py": [(["--fpo-num-pairs", "0"], "error: --fpo-num-pairs is 0; it must be ≥ 1"),
+               (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
                (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1")],
 }

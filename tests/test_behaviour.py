@@ -9,7 +9,8 @@ import torch
 
 from conftest import FAST, TINY, run_dirs, run_script, scalar_series
 
-@pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"])
+
+@pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py", "fpo.py"])
 def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, script):
     """The task's true reward is 0 everywhere; the learned one (offset: r ≥ 0) is not. PPO's value targets (its
     returns) are far from 0, so its critic's loss is large, only if they were made from the learned reward."""

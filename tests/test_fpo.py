@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import fpo
-from conftest import run_dirs, run_script, scalar_series
+from conftest import FAST, TINY, run_dirs, run_script, scalar_series
 
 BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--num-steps", "16", "--num-minibatches",
           "4", "--update-epochs", "4", "--eval-episodes", "50", "--no-reward-norm", "--learning-rate", "1e-3",
@@ -67,3 +67,20 @@ def test_fpo_learns_a_contextual_bandit(tmp_path, fake_env_demos):
     (run_dir,) = run_dirs(tmp_path)
     (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
     assert float(final["return_mean"]) > -0.01 and float(final["sampled_return_mean"]) > -0.05, final
+
+
+def test_fpo_with_the_learned_reward_resumes_its_teacher(tmp_path, hopper_demo):
+    """--reward fa-opd: the teacher (faopd_ppo.py's) is checkpointed with the policy, and a longer budget resumes
+    both from the finished run."""
+    args = ["--reward", "fa-opd", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST["fpo.py"][2:],
+            "--eval-every", "0"]
+    assert run_script("fpo.py", *args, "--total-timesteps", "128", cwd=tmp_path).returncode == 0
+    (run_dir,) = run_dirs(tmp_path)
+    checkpoint = os.path.join(run_dir, "checkpoint.pt")
+    first = torch.load(checkpoint, weights_only=False)
+    assert first["teacher"] and first["teacher_optimizer"]["state"]  # trained
+    proc = run_script("fpo.py", *args, "--total-timesteps", "256", "--resume", checkpoint, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    second = torch.load(checkpoint, weights_only=False)
+    assert second["global_step"] == 256 and any(
+        not torch.equal(first["teacher"][k], second["teacher"][k]) for k in first["teacher"])
