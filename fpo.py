@@ -592,14 +592,16 @@ class FlowAgent(nn.Module):
             action = self.sample(x, self.noise_scale * torch.randn(len(x), self.act_dim))
         return action, torch.zeros(len(x)), None, self.critic(x)
 
-    def flow_losses(self, s, actions, taus, noises):
-        """ℓ_θ(τ, ε) = ‖v_θ((1 − τ)·ε + τ·a, τ | s) − (a − ε)‖² for each transition's N pairs:
-        s (B, obs), actions (B, act), taus (B, N), noises (B, N, act) → (B, N)."""
-        B, N = taus.shape
-        a = actions[:, None].expand(-1, N, -1)
-        a_t = (1 - taus[..., None]) * noises + taus[..., None] * a
-        v = self.velocity(a_t.reshape(B * N, -1), taus.reshape(-1), s.repeat_interleave(N, 0))
-        return (v.view(B, N, -1) - (a - noises)).pow(2).sum(2)
+
+# --- FPO ---------------------------------------------------------------------------------------------------
+def flow_losses(agent, s, actions, taus, noises):
+    """ℓ_θ(τ, ε) = ‖v_θ((1 − τ)·ε + τ·a, τ | s) − (a − ε)‖² for each transition's N pairs:
+    s (B, obs), actions (B, act), taus (B, N), noises (B, N, act) → (B, N)."""
+    B, N = taus.shape
+    a = actions[:, None].expand(-1, N, -1)
+    a_t = (1 - taus[..., None]) * noises + taus[..., None] * a
+    v = agent.velocity(a_t.reshape(B * N, -1), taus.reshape(-1), s.repeat_interleave(N, 0))
+    return (v.view(B, N, -1) - (a - noises)).pow(2).sum(2)
 
 
 def draw_pairs(n, args, act_dim):
@@ -1006,7 +1008,7 @@ if __name__ == "__main__":
         # --- FPO: the rollout's (τ, ε) pairs and their flow-matching losses under the rollout's policy ------
         b_taus, b_noises = draw_pairs(args.batch_size, args, act_dim)
         with torch.no_grad():
-            b_old_losses = agent.flow_losses(b_obs, b_actions, b_taus, b_noises)
+            b_old_losses = flow_losses(agent, b_obs, b_actions, b_taus, b_noises)
 
         b_inds = np.arange(args.batch_size)
         clipfracs, ratios_at_start = [], None
@@ -1016,7 +1018,7 @@ if __name__ == "__main__":
                 mb_inds = b_inds[start:start + args.minibatch_size]
                 taus, noises = draw_pairs(len(mb_inds), args, act_dim) if args.fresh_draws else \
                     (b_taus[mb_inds], b_noises[mb_inds])
-                losses = agent.flow_losses(b_obs[mb_inds], b_actions[mb_inds], taus, noises)
+                losses = flow_losses(agent, b_obs[mb_inds], b_actions[mb_inds], taus, noises)
                 logratio = (b_old_losses[mb_inds] - losses).mean(1)  # FPO's log-ratio
                 ratio = logratio.exp()
                 with torch.no_grad():

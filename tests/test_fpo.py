@@ -25,7 +25,7 @@ def test_flow_losses_match_a_hand_computation():
     agent, args = tiny_agent()
     s, a = torch.randn(4, 3), torch.randn(4, 2)
     taus, noises = fpo.draw_pairs(4, args, 2)
-    losses = agent.flow_losses(s, a, taus, noises)
+    losses = fpo.flow_losses(agent, s, a, taus, noises)
     assert losses.shape == (4, args.fpo_num_pairs)
     for b in range(4):
         for i in range(args.fpo_num_pairs):

@@ -1,7 +1,7 @@
 """RQ4, flow-matching policies trained online, on Maze2d (the shipped demonstrations), 3 seeds, 0.5M env steps:
-(A) the true (sparse) reward: FPO (fpo.py), a Gaussian MLP PPO on the same reward (ppo.py), and FA-OPD;
-(B) FA-OPD's learned reward: the heads under the same teacher (`--reward fa-opd`). FM-PPO / FM-A2C (fm_ppo.py) are
-not written yet (the FM-policy issue); their entries come with them.
+(A) the true (sparse) reward: FM-PPO (fm_ppo.py), FPO (fpo.py), a Gaussian MLP PPO on the same reward (ppo.py),
+and FA-OPD; (B) FA-OPD's learned reward: the heads under the same teacher (`--reward fa-opd`). FM-A2C and
+FM-PPO + AD are not written yet (the FM-policy issue); their entries come with them.
 
     python benchmark/run.py fm_heads --workers 2
 """
@@ -10,7 +10,9 @@ STUDY = "fm_heads"
 SEEDS = [1, 2, 3]
 TASKS = {"faopd_envs:Maze2d-v0": {"steps": 499_712}}  # 122 iterations of 32 × 128
 ALGORITHMS = {
+    "fm-ppo_true-reward": "fm_ppo.py",
     "fpo_true-reward": "fpo.py",
+    "fm-ppo_fa-opd": "fm_ppo.py --reward fa-opd",
     "fpo_fa-opd": "fpo.py --reward fa-opd",
     "ppo_true-reward": "ppo.py",
     "fa-opd": "faopd_ppo.py",

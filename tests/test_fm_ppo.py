@@ -1,0 +1,80 @@
+"""fm_ppo.py: the flow policy's log-densities are densities (they integrate to 1 and match the sampler's
+histogram), Hutchinson's estimator is unbiased for the exact trace, the chain's log-likelihood is the sum of its
+Gaussian steps, the ratio is exactly 1 before the first update, and each log-density learns a contextual bandit."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+import torch
+from torch.distributions import Normal
+
+import fm_ppo
+from conftest import run_dirs, run_script, scalar_series
+
+BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--num-steps", "16", "--num-minibatches",
+          "4", "--update-epochs", "4", "--eval-episodes", "50", "--no-reward-norm", "--learning-rate", "1e-3",
+          "--hidden-size", "64", "--num-threads", "1"]
+
+
+def smooth_agent(act_dim, steps=50, **overrides):
+    """A flow with a smooth, clearly non-trivial random velocity field (its last layer scaled up)."""
+    torch.manual_seed(0)
+    args = fm_ppo.Args(hidden_size=32, depth=2, num_inference_steps=steps, **overrides)
+    agent = fm_ppo.FlowAgent(3, act_dim, args)
+    with torch.no_grad():
+        agent.velocity_net[-1].weight.mul_(20.0)
+    return agent, args
+
+
+@pytest.mark.parametrize("act_dim", [1, 2])
+def test_the_cnf_log_density_integrates_to_one_and_matches_the_samples(act_dim):
+    agent, _ = smooth_agent(act_dim)
+    s = torch.randn(1, 3)
+    edges = torch.linspace(-6, 6, 241 if act_dim == 1 else 81)
+    centres, width = (edges[1:] + edges[:-1]) / 2, float(edges[1] - edges[0])
+    grid = torch.cartesian_prod(*[centres] * act_dim).reshape(-1, act_dim)
+    density = torch.cat([fm_ppo.cnf_log_prob(agent, s.expand(len(chunk), -1), chunk).exp().detach()
+                         for chunk in grid.split(4096)])
+    assert abs(density.sum().item() * width ** act_dim - 1) < 0.03
+    with torch.no_grad():
+        samples = agent.sample(s.expand(40_000, -1), torch.randn(40_000, act_dim))[:, -1]
+    histogram = torch.from_numpy(np.histogramdd(samples.numpy(), bins=[edges.numpy()] * act_dim)[0]).float()
+    histogram = histogram.reshape(-1) / (len(samples) * width ** act_dim)
+    # total variation between the sampler's histogram and the density, both per unit area
+    assert 0.5 * (histogram - density).abs().sum().item() * width ** act_dim < (0.05 if act_dim == 1 else 0.08)
+
+
+def test_hutchinson_is_unbiased_for_the_exact_trace():
+    agent, args = smooth_agent(3, steps=4)
+    s, a = torch.randn(1, 3).expand(20_000, -1), torch.randn(1, 3).expand(20_000, -1)
+    probes = torch.randint(0, 2, (20_000, 4, 3)).float() * 2 - 1
+    exact = fm_ppo.cnf_log_prob(agent, s[:1], a[:1]).item()
+    estimates = fm_ppo.cnf_log_prob(agent, s, a, probes).detach()
+    assert abs(estimates.mean().item() - exact) < 4 * estimates.std().item() / np.sqrt(len(estimates)) + 1e-4
+    assert estimates.std().item() > 1e-3  # a real estimator: the probes matter
+
+
+def test_the_chain_log_likelihood_is_the_sum_of_its_gaussian_steps():
+    agent, args = smooth_agent(2, steps=3, logprob="chain", chain_std=0.2)
+    s = torch.randn(4, 3)
+    with torch.no_grad():
+        chains = agent.sample(s, torch.randn(4, 2), chain_std=0.2)
+    by_hand = Normal(0.0, agent.noise_scale).log_prob(chains[:, 0]).sum(1)
+    for k in range(3):
+        mean = chains[:, k] + agent.velocity(chains[:, k], torch.full((4,), k / 3), s) / 3
+        by_hand = by_hand + Normal(mean, 0.2).log_prob(chains[:, k + 1]).sum(1)
+    assert torch.allclose(fm_ppo.chain_log_prob(agent, s, chains), by_hand, atol=1e-4)
+
+
+@pytest.mark.parametrize("logprob", [["--logprob", "cnf"], ["--logprob", "cnf", "--trace", "exact"],
+                                     ["--logprob", "chain"]], ids=["hutchinson", "exact", "chain"])
+def test_fm_ppo_starts_at_ratio_one_and_learns_a_contextual_bandit(tmp_path, fake_env_demos, logprob):
+    """Reward −‖a − c/2‖², c ~ U[−1, 1]²: the zero action earns −E‖c/2‖² = −1/6; FM-PPO must get close to 0."""
+    proc = run_script("fm_ppo.py", *BANDIT, *logprob, "--total-timesteps", "8192", "--eval-every", "0", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    assert max(scalar_series(run_dir, "losses/ratio_deviation_at_start")) < 1e-5
+    (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
+    assert float(final["return_mean"]) > -0.02 and float(final["sampled_return_mean"]) > -0.05, final
