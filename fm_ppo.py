@@ -1,5 +1,5 @@
-"""FM-PPO: PPO with the explicit log-density of a flow-matching policy, the flow-matching policy head of FA-OPD's case
-study (paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher", Sec. "Case Study: FM policy with
+"""FM-PPO and FM-A2C: a flow-matching policy trained online by PPO with its explicit log-density, or by an actor-critic
+through its Euler steps: the flow-matching policy heads of FA-OPD's case study (paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher", Sec. "Case Study: FM policy with
 online RL"; reference code github.com/vanzll/FA-OPD).
 
 The policy is a flow over the action, bc_flow.py's convention: a velocity MLP v_θ(a_t, t | s) on the normalised
@@ -13,12 +13,15 @@ action under the old and the new weights:
   * `--logprob chain` (ReinFlow/DPPO's): each Euler step adds Gaussian noise of std `--chain-std`; the policy is
     then a Markov chain a_0 → … → a_K whose exact log-likelihood, log N(a_0) + Σ_k log N(a_{k+1}; a_k + v/K, σ_c²I),
     is evaluated on the stored chain.
+FM-A2C (`--variant a2c`) needs no density: the actor's sample a = Euler(a_0 ~ N(0, σ²I) | s), reparameterised
+through the K steps, climbs a learned Q(s, a) (its weights frozen for that term), and Q and V fit the GAE returns.
 The rest (rollout, GAE, evaluation, checkpoints) is ppo.py's code word for word; the deployed policy integrates
 from a_0 = 0 without chain noise. The reward is the environment's (`--reward true`) or FA-OPD's learned one
 (`--reward fa-opd`: faopd_ppo.py's teacher, its update and reward, word for word).
 
     python fm_ppo.py --env-id faopd_envs:Maze2d-v0
     python fm_ppo.py --env-id faopd_envs:Maze2d-v0 --logprob chain --reward fa-opd
+    python fm_ppo.py --env-id faopd_envs:Maze2d-v0 --variant a2c
 """
 
 import contextlib
@@ -130,6 +133,12 @@ class Args:
     """σ of the policy's source a_0 ~ N(0, σ²I)"""
     num_inference_steps: int = 10
     """K: Euler steps per action (and of the log-density's integration)"""
+    variant: Literal["ppo", "a2c"] = "ppo"
+    """`ppo` FM-PPO (the ratio of explicit log-densities, --logprob) or `a2c` FM-A2C (the actor's reparameterised
+    sample through the Euler steps climbs a learned Q(s, a), frozen for that term; Q and V fit the GAE returns)"""
+    actor_learning_rate: float = 1e-4
+    """(a2c) the actor's learning rate, below the critics' (--learning-rate): a Q that is still being fitted
+    otherwise sends the actor off (DDPG's two time scales, actor 1e-4 / critic 1e-3)"""
     logprob: Literal["cnf", "chain"] = "cnf"
     """log π(a | s): `cnf` the continuous flow's instantaneous change of variables (paper), or `chain` the exact
     likelihood of a noise-injected Euler chain (ReinFlow/DPPO)"""
@@ -572,6 +581,12 @@ class FlowAgent(nn.Module):
             layers += [nn.Linear(d, args.hidden_size), nn.SiLU()]
             d = args.hidden_size
         self.velocity_net = nn.Sequential(*layers, nn.Linear(d, act_dim))
+        if args.variant == "a2c":  # FM-A2C's Q(s, a)
+            self.q_net = nn.Sequential(
+                layer_init(nn.Linear(obs_dim + act_dim, args.hidden_size)), nn.Tanh(),
+                layer_init(nn.Linear(args.hidden_size, args.hidden_size)), nn.Tanh(),
+                layer_init(nn.Linear(args.hidden_size, 1), std=1.0),
+            )
 
     def normalize(self, raw_obs):
         """Raw observations → the policy's input; never updates the statistics."""
@@ -650,6 +665,17 @@ def log_prob(agent, s, actions, chains, probes, args):
     return cnf_log_prob(agent, s, actions, probes if args.trace == "hutchinson" else None)
 
 
+def a2c_losses(agent, s, actions, returns):
+    """FM-A2C's actor and Q losses on a minibatch: the actor's fresh sample, reparameterised through the K Euler
+    steps, climbs Q, whose weights are frozen for this term (−Q(s, a_θ)); Q fits the GAE returns at the taken
+    (sampled) actions."""
+    a_new = agent.sample(s, agent.noise_scale * torch.randn(len(s), agent.act_dim))[:, -1]
+    frozen_q = {name: w.detach() for name, w in agent.q_net.named_parameters()}
+    actor_loss = -torch.func.functional_call(agent.q_net, frozen_q, (torch.cat([s, a_new], 1),)).mean()
+    q_loss = 0.5 * ((agent.q_net(torch.cat([s, actions], 1)).view(-1) - returns) ** 2).mean()
+    return actor_loss, q_loss
+
+
 def save_model(path, agent, args, **extra):
     """The policy with its observation normaliser (`obs_rms.*` in the state dict), its sizes and `extra`."""
     torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features, "act_dim": agent.act_dim,
@@ -702,7 +728,8 @@ def check_args(args):
     check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
                               "hidden_size num_threads depth policy_time_embed_dim num_inference_steps",
                        "≥ 0": "eval_every vf_coef",
-                       "> 0": "adam_eps clip_coef max_grad_norm target_kl policy_noise_scale chain_std",
+                       "> 0": "adam_eps clip_coef max_grad_norm target_kl policy_noise_scale chain_std "
+                              "actor_learning_rate",
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
     if args.num_minibatches > args.num_envs * args.num_steps:
         sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
@@ -824,7 +851,13 @@ if __name__ == "__main__":
         return summary
     # <<< shared: logging
     agent = FlowAgent(obs_dim, act_dim, args)
-    optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
+    if args.variant == "a2c":  # two time scales: the critics (group 0, --learning-rate) faster than the actor
+        critics = [w for name, w in agent.named_parameters() if not name.startswith("velocity_net.")]
+        optimizer = optim.Adam([{"params": critics}, {"params": agent.velocity_net.parameters(),
+                                                     "lr": args.actor_learning_rate}],
+                               lr=args.learning_rate, eps=args.adam_eps)
+    else:
+        optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     if args.reward == "fa-opd":
         # >>> shared: teacher-init
         teacher = Teacher(x_dim, args).to(device)
@@ -960,6 +993,8 @@ if __name__ == "__main__":
                     for i in np.nonzero(fi.get("_" + key, []))[0]:
                         writer.add_scalar("charts/success", float(fi[key][i]), global_step)
         # <<< shared: rollout
+        if args.variant == "a2c":  # the actor's learning rate anneals with the critics'
+            optimizer.param_groups[1]["lr"] = optimizer.param_groups[0]["lr"] / args.learning_rate * args.actor_learning_rate
 
         if args.reward == "fa-opd":  # FA-OPD's learned reward replaces the true one (faopd_ppo.py's code)
             # >>> shared: teacher-update
@@ -1047,15 +1082,16 @@ if __name__ == "__main__":
         b_values = values.reshape(-1)
         # <<< shared: gae
         # --- FM-PPO: the rollout's log-probabilities, under the rollout's policy, with the probes (or chains)
-        # that every epoch reuses
+        # that every epoch reuses. FM-A2C needs none.
         b_chains = torch.cat(agent.recorded_chains).view(args.batch_size, -1, act_dim) if args.logprob == "chain" \
             else None
         agent.recorded_chains.clear()
-        b_probes = torch.randint(0, 2, (args.batch_size, args.num_inference_steps, act_dim)).float() * 2 - 1
-        b_logprobs = torch.cat([log_prob(agent, b_obs[i:i + args.minibatch_size], b_actions[i:i + args.minibatch_size],
-                                         None if b_chains is None else b_chains[i:i + args.minibatch_size],
-                                         b_probes[i:i + args.minibatch_size], args).detach()
-                                for i in range(0, args.batch_size, args.minibatch_size)])
+        if args.variant == "ppo":
+            b_probes = torch.randint(0, 2, (args.batch_size, args.num_inference_steps, act_dim)).float() * 2 - 1
+            b_logprobs = torch.cat([log_prob(agent, b_obs[i:i + args.minibatch_size], b_actions[i:i + args.minibatch_size],
+                                             None if b_chains is None else b_chains[i:i + args.minibatch_size],
+                                             b_probes[i:i + args.minibatch_size], args).detach()
+                                    for i in range(0, args.batch_size, args.minibatch_size)])
 
         b_inds = np.arange(args.batch_size)
         clipfracs, ratios_at_start = [], None
@@ -1063,25 +1099,30 @@ if __name__ == "__main__":
             np.random.shuffle(b_inds)
             for start in range(0, args.batch_size, args.minibatch_size):
                 mb_inds = b_inds[start:start + args.minibatch_size]
-                newlogprob = log_prob(agent, b_obs[mb_inds], b_actions[mb_inds],
-                                      None if b_chains is None else b_chains[mb_inds], b_probes[mb_inds], args)
-                logratio = newlogprob - b_logprobs[mb_inds]
-                ratio = logratio.exp()
-                with torch.no_grad():
-                    old_approx_kl = (-logratio).mean()
-                    approx_kl = ((ratio - 1) - logratio).mean()
-                    clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
-                    if ratios_at_start is None:  # the first minibatch, before any update: exactly 1
-                        ratios_at_start = ratio.clone()
-                mb_advantages = b_advantages[mb_inds]
-                if args.norm_adv:
-                    mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
-                pg_loss1 = -mb_advantages * ratio
-                pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
-                pg_loss = torch.max(pg_loss1, pg_loss2).mean()
                 newvalue = agent.get_value(b_obs[mb_inds]).view(-1)
                 v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
-                loss = pg_loss + v_loss * args.vf_coef
+                if args.variant == "a2c":
+                    pg_loss, q_loss = a2c_losses(agent, b_obs[mb_inds], b_actions[mb_inds], b_returns[mb_inds])
+                    loss = pg_loss + (v_loss + q_loss) * args.vf_coef
+                    approx_kl = torch.zeros(())  # no ratio: --target-kl never stops FM-A2C
+                else:
+                    newlogprob = log_prob(agent, b_obs[mb_inds], b_actions[mb_inds],
+                                          None if b_chains is None else b_chains[mb_inds], b_probes[mb_inds], args)
+                    logratio = newlogprob - b_logprobs[mb_inds]
+                    ratio = logratio.exp()
+                    with torch.no_grad():
+                        old_approx_kl = (-logratio).mean()
+                        approx_kl = ((ratio - 1) - logratio).mean()
+                        clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                        if ratios_at_start is None:  # the first minibatch, before any update: exactly 1
+                            ratios_at_start = ratio.clone()
+                    mb_advantages = b_advantages[mb_inds]
+                    if args.norm_adv:
+                        mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+                    pg_loss1 = -mb_advantages * ratio
+                    pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                    pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                    loss = pg_loss + v_loss * args.vf_coef
                 # >>> shared: ppo-step
                 if not torch.isfinite(loss):
                     stop(f"error: PPO loss is {loss.item()} at step {global_step}")
@@ -1100,15 +1141,18 @@ if __name__ == "__main__":
         # <<< shared: ppo-step
         writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
         writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
-        writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
-        writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
-        writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
-        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+        writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)  # FM-A2C: −Q of its samples
         writer.add_scalar("losses/explained_variance", explained_var, global_step)
-        writer.add_scalar("losses/logprob", b_logprobs.mean().item(), global_step)
-        writer.add_scalar("losses/ratio_deviation_at_start", (ratios_at_start - 1).abs().max().item(), global_step)
-        writer.add_scalar("losses/clipfrac_at_start",
-                          ((ratios_at_start - 1).abs() > args.clip_coef).float().mean().item(), global_step)
+        if args.variant == "a2c":
+            writer.add_scalar("losses/q_loss", q_loss.item(), global_step)
+        else:
+            writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+            writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+            writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+            writer.add_scalar("losses/logprob", b_logprobs.mean().item(), global_step)
+            writer.add_scalar("losses/ratio_deviation_at_start", (ratios_at_start - 1).abs().max().item(), global_step)
+            writer.add_scalar("losses/clipfrac_at_start",
+                              ((ratios_at_start - 1).abs() > args.clip_coef).float().mean().item(), global_step)
         # >>> shared: iteration-end
         sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
         writer.add_scalar("charts/SPS", sps, global_step)

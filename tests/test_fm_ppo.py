@@ -78,3 +78,24 @@ def test_fm_ppo_starts_at_ratio_one_and_learns_a_contextual_bandit(tmp_path, fak
     assert max(scalar_series(run_dir, "losses/ratio_deviation_at_start")) < 1e-5
     (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
     assert float(final["return_mean"]) > -0.02 and float(final["sampled_return_mean"]) > -0.05, final
+
+
+def test_fm_a2c_learns_a_contextual_bandit(tmp_path, fake_env_demos):
+    """FM-A2C: the actor's reparameterised sample climbs Q (frozen for that term), on two time scales."""
+    proc = run_script("fm_ppo.py", *BANDIT, "--variant", "a2c", "--total-timesteps", "32768", "--eval-every", "0",
+                      cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    assert scalar_series(run_dir, "losses/q_loss")
+    (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
+    assert float(final["return_mean"]) > -0.05, final
+
+
+def test_fm_a2c_actor_term_moves_the_actor_not_q():
+    agent, _ = smooth_agent(2, steps=3, variant="a2c")
+    actor_loss, q_loss = fm_ppo.a2c_losses(agent, torch.randn(8, 3), torch.randn(8, 2), torch.randn(8))
+    actor_loss.backward()
+    assert all(w.grad is None for w in agent.q_net.parameters())  # Q frozen for the actor's term
+    assert all(w.grad is not None and w.grad.abs().sum() > 0 for w in agent.velocity_net.parameters())
+    q_loss.backward()
+    assert all(w.grad is not None for w in agent.q_net.parameters())

@@ -1,7 +1,7 @@
 """RQ4, flow-matching policies trained online, on Maze2d (the shipped demonstrations), 3 seeds, 0.5M env steps:
-(A) the true (sparse) reward: FM-PPO (fm_ppo.py), FPO (fpo.py), a Gaussian MLP PPO on the same reward (ppo.py),
-and FA-OPD; (B) FA-OPD's learned reward: the heads under the same teacher (`--reward fa-opd`). FM-A2C and
-FM-PPO + AD are not written yet (the FM-policy issue); their entries come with them.
+(A) the true (sparse) reward: FM-A2C and FM-PPO (fm_ppo.py), FPO (fpo.py), a Gaussian MLP PPO on the same reward
+(ppo.py), and FA-OPD; (B) FA-OPD's learned reward: the heads under the same teacher (`--reward fa-opd`). FM-PPO + AD
+is not written yet (the FM-policy issue); its entry comes with it.
 
     python benchmark/run.py fm_heads --workers 2
 """
@@ -10,8 +10,10 @@ STUDY = "fm_heads"
 SEEDS = [1, 2, 3]
 TASKS = {"faopd_envs:Maze2d-v0": {"steps": 499_712}}  # 122 iterations of 32 × 128
 ALGORITHMS = {
+    "fm-a2c_true-reward": "fm_ppo.py --variant a2c",
     "fm-ppo_true-reward": "fm_ppo.py",
     "fpo_true-reward": "fpo.py",
+    "fm-a2c_fa-opd": "fm_ppo.py --variant a2c --reward fa-opd",
     "fm-ppo_fa-opd": "fm_ppo.py --reward fa-opd",
     "fpo_fa-opd": "fpo.py --reward fa-opd",
     "ppo_true-reward": "ppo.py",
