@@ -215,8 +215,9 @@ class Args:
     """how a_G ~ G_θ(· | s, c=1) is drawn: `conditional` (the teacher also learns a | s with the state part clean,
     t_s = 1, and integrates the action part alone: exact for a perfect teacher) or `inpaint` (replacement
     inpainting of the state part along the joint flow: biased, README 'Action targets')"""
-    ad_reduction: Literal["sum", "mean"] = "sum"
-    """`sum` over action dims (paper ‖·‖²) or `mean` (reference 0.5 × MSE: use with --beta 0.5)"""
+    ad_reduction: Literal["sum", "mean"] = "mean"
+    """`mean` over the action dimensions (the reference's reduction; with the paper's β = 2) or `sum` (the paper's
+    ‖·‖², which outweighs PPO on many-dimensional actions: README 'Deviations')"""
     ad_states: Literal["student", "both", "teacher"] = "student"
     """where a_G is drawn: `student` (paper: the student-visited states), `both` (DAgger's aggregate: the visited
     states and as many of the expert's, each minibatch the same number of each), or `teacher` (reference: joint

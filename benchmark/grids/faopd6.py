@@ -19,6 +19,9 @@ TASKS = {
 }
 ALGORITHMS = {
     "fa-opd": "faopd_ppo.py",
+    # the earlier default, the AD term summed over the action dimensions (README "FA-OPD on the six tasks"): its
+    # finished runs are kept; its goal-task seed-2 runs were never made (exclude it: --only 'fa-opd__|fp__|dp__')
+    "fa-opd-adsum": {"command": "faopd_ppo.py --ad-reduction sum", "seeds": [1, 2]},
     "fp": "bc_flow.py",
     "dp": "bc_diffusion.py",
 }
