@@ -120,8 +120,8 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
               "--eval-every", "0", "--eval-episodes", "1"]
     series = {}
     for name, flags in {"default": [], "both": ["--ad-states", "both"], "inpaint": ["--ad-sampler", "inpaint"],
-                        "sample": ["--ad-action", "sample"], "teacher": ["--ad-states", "teacher",
-                                                                         "--ad-teacher-samples", "64"]}.items():
+                        "sample": ["--ad-action", "sample"], "sum": ["--ad-reduction", "sum"],
+                        "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "64"]}.items():
         cwd = tmp_path / name
         cwd.mkdir()
         proc = run_script("faopd_ppo.py", *common, *flags, cwd=cwd)
