@@ -621,6 +621,7 @@ def teacher_loss(teacher, x_expert, x_agent, args, state_dim, fit_conditional):
 
 
 # --- action distillation: the teacher's samples a_G ~ G_θ(· | s, c=1) ----------------------------------------
+# >>> shared: teacher-sampler
 @torch.no_grad()
 def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_dim=None, chunk_size=8192,
              sampler="conditional"):
@@ -654,6 +655,7 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
                     x[:, :k] = (1 - t_next) * x0[:, :k] + t_next * s
         out.append(x)
     return torch.cat(out).to(states.device) if states is not None else torch.cat(out)
+# <<< shared: teacher-sampler
 
 
 # >>> shared: check-flags

@@ -148,6 +148,12 @@ class Args:
     """(chain) std of the Gaussian noise of each Euler step"""
     reward: Literal["true", "fa-opd"] = "true"
     """the environment's reward, or FA-OPD's learned one (the teacher's flags below, faopd_ppo.py's defaults)"""
+    beta: float = 0.0
+    """FM-PPO + AD (with --reward fa-opd): + β · ‖a_θ(s) − a_G‖² averaged over the action dimensions (faopd_ppo.py's
+    default reduction), a_θ(s) the policy's deployed action (from a_0 = 0), a_G ~ G_θ(· | s, c=1) the teacher's
+    conditional sample at the visited states; 0: off"""
+    fm_num_steps: int = 100
+    """with --beta: K, the Euler steps of the teacher's samples a_G"""
     # >>> shared: args-demos
     demo_path: Optional[str] = None
     """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
@@ -555,6 +561,43 @@ def teacher_loss(teacher, x_expert, x_agent, args, state_dim, fit_conditional):
 # <<< shared: teacher
 
 
+# >>> shared: teacher-sampler
+@torch.no_grad()
+def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_dim=None, chunk_size=8192,
+             sampler="conditional"):
+    """Sample the c=1 teacher with K Euler steps; returns (B, x_dim) joint samples. Without `states`: the joint
+    flow (t_s = t) from x0 ~ N(0, σ²I). With `states` (B, s_dim), a | s, the state part of the result = `states`:
+      * `conditional`: the state part held clean (t_s = 1) while the action part integrates from a0 ~ N(0, σ²I),
+        the flow that conditional_flow_matching_error trains: exact for a perfect teacher;
+      * `inpaint`: the joint flow, the state part overwritten after each step by its path value
+        (1 − t)·x0_s + t·s (replacement inpainting: its a | s is biased, README 'Action targets').
+    Computed on the teacher's device; the result there too (with `states`: on theirs)."""
+    if states is not None:
+        num_samples = len(states)
+    device, out = next(teacher.parameters(), torch.zeros(())).device, []
+    for i in range(0, num_samples, chunk_size):
+        n = min(chunk_size, num_samples - i)
+        x0 = noise_scale * torch.randn(n, x_dim, device=device)
+        x, c, ones = x0.clone(), torch.ones(n, device=device), torch.ones(n, device=device)
+        s = states[i:i + n].to(device) if states is not None else None
+        k = s.shape[1] if s is not None else 0
+        conditional = s is not None and sampler == "conditional"
+        if conditional:
+            x[:, :k] = s
+        for step in range(num_steps):
+            t = torch.full((n,), step / num_steps, device=device)
+            if conditional:
+                x[:, k:] += teacher(x, t, c, t_state=ones)[:, k:] / num_steps
+            else:
+                x = x + teacher(x, t, c) / num_steps
+                if s is not None:  # inpainting: the state part back on its path
+                    t_next = (step + 1) / num_steps
+                    x[:, :k] = (1 - t_next) * x0[:, :k] + t_next * s
+        out.append(x)
+    return torch.cat(out).to(states.device) if states is not None else torch.cat(out)
+# <<< shared: teacher-sampler
+
+
 # --- the flow policy (its flow time embedded as the teacher's) ---------------------------------------------
 class FlowAgent(nn.Module):
     """a | s by a K-step Euler flow from a_0 ~ N(0, σ²I) (t = 0) to the action (t = 1), and a value MLP; the
@@ -735,6 +778,9 @@ def check_args(args):
         sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
                  f"{args.num_envs * args.num_steps}); use at most that many")
     check_teacher_flags(args)
+    check_flags(args, {"≥ 1": "fm_num_steps", "≥ 0": "beta"})
+    if args.beta > 0 and args.reward != "fa-opd":
+        sys.exit(f"error: --beta {args.beta} distils FA-OPD's teacher, which only --reward fa-opd trains; add it")
 
 
 if __name__ == "__main__":
@@ -863,7 +909,7 @@ if __name__ == "__main__":
         teacher = Teacher(x_dim, args).to(device)
         teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)
         # <<< shared: teacher-init
-        teacher_fits_conditional = False  # no action distillation: the teacher needs no flow of a | s
+        teacher_fits_conditional = args.beta > 0  # the AD targets' flow of a | s (faopd_ppo.py's sampler)
     return_rms = RunningMeanStd(())  # running std of the discounted return, for --reward-norm
     discounted_return = np.zeros(args.num_envs)
 
@@ -1050,6 +1096,10 @@ if __name__ == "__main__":
                 writer.add_scalar("teacher/reward_absorbing", absorbing_reward.item(), global_step)
                 rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
             # <<< shared: learned-reward
+            if args.beta > 0:  # FM-PPO + AD: targets a_G ~ G_θ(· | s, c=1) at the visited states, once per rollout
+                with teacher_autocast(args, device):
+                    ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=x_agent[:, :state_dim],
+                                          x_dim=x_dim, chunk_size=args.chunk_size)[:, state_dim:].float()
             writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
         # >>> shared: reward-scaling
         if args.reward_norm:
@@ -1094,7 +1144,7 @@ if __name__ == "__main__":
                                     for i in range(0, args.batch_size, args.minibatch_size)])
 
         b_inds = np.arange(args.batch_size)
-        clipfracs, ratios_at_start = [], None
+        clipfracs, ratios_at_start, ad_losses = [], None, []
         for epoch in range(args.update_epochs):
             np.random.shuffle(b_inds)
             for start in range(0, args.batch_size, args.minibatch_size):
@@ -1123,6 +1173,11 @@ if __name__ == "__main__":
                     pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
                     pg_loss = torch.max(pg_loss1, pg_loss2).mean()
                     loss = pg_loss + v_loss * args.vf_coef
+                if args.beta > 0:  # FA-OPD's action distillation on the flow policy's deployed action (a_0 = 0)
+                    deployed = agent.sample(b_obs[mb_inds], torch.zeros(len(mb_inds), act_dim))[:, -1]
+                    ad_loss = ((deployed - ad_targets[mb_inds]) ** 2).mean()
+                    ad_losses.append(ad_loss.item())
+                    loss = loss + args.beta * ad_loss
                 # >>> shared: ppo-step
                 if not torch.isfinite(loss):
                     stop(f"error: PPO loss is {loss.item()} at step {global_step}")
@@ -1143,6 +1198,8 @@ if __name__ == "__main__":
         writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
         writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)  # FM-A2C: −Q of its samples
         writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        if ad_losses:
+            writer.add_scalar("losses/action_distillation", np.mean(ad_losses), global_step)
         if args.variant == "a2c":
             writer.add_scalar("losses/q_loss", q_loss.item(), global_step)
         else:

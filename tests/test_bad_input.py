@@ -32,6 +32,8 @@ OTHER_CASES = {
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1")],
     "fpo.py": [(["--fpo-num-pairs", "0"], "error: --fpo-num-pairs is 0; it must be ≥ 1"),
                (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
+    "fm_ppo.py": [(["--beta", "1"], "error: --beta 1.0 distils FA-OPD's teacher, which only --reward fa-opd trains"),
+                  (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
                (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1")],
 }

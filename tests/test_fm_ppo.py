@@ -11,7 +11,7 @@ import torch
 from torch.distributions import Normal
 
 import fm_ppo
-from conftest import run_dirs, run_script, scalar_series
+from conftest import TINY, run_dirs, run_script, scalar_series
 
 BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--num-steps", "16", "--num-minibatches",
           "4", "--update-epochs", "4", "--eval-episodes", "50", "--no-reward-norm", "--learning-rate", "1e-3",
@@ -99,3 +99,16 @@ def test_fm_a2c_actor_term_moves_the_actor_not_q():
     assert all(w.grad is not None and w.grad.abs().sum() > 0 for w in agent.velocity_net.parameters())
     q_loss.backward()
     assert all(w.grad is not None for w in agent.q_net.parameters())
+
+
+def test_fm_ppo_with_action_distillation_on_the_learned_reward(tmp_path, hopper_demo):
+    """FM-PPO + AD: FA-OPD's teacher supplies the reward and the action targets; the AD term is logged, and it
+    shrinks as the policy's deployed action is pulled to the targets (a high β, so that it dominates)."""
+    proc = run_script("fm_ppo.py", "--reward", "fa-opd", "--beta", "50", "--env-id", "Hopper-v5", "--demo-path",
+                      hopper_demo, *TINY, "--num-samples", "8", "--disc-updates", "2", "--fm-num-steps", "5",
+                      "--update-epochs", "4", "--total-timesteps", "512", "--eval-every", "0", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    ad = scalar_series(run_dir, "losses/action_distillation")
+    assert len(ad) == 4 and np.isfinite(ad).all() and ad[-1] < ad[0], ad
+    assert min(scalar_series(run_dir, "teacher/reward_mean")) > 0  # the learned reward, offset

@@ -1,7 +1,7 @@
 """RQ4, flow-matching policies trained online, on Maze2d (the shipped demonstrations), 3 seeds, 0.5M env steps:
 (A) the true (sparse) reward: FM-A2C and FM-PPO (fm_ppo.py), FPO (fpo.py), a Gaussian MLP PPO on the same reward
-(ppo.py), and FA-OPD; (B) FA-OPD's learned reward: the heads under the same teacher (`--reward fa-opd`). FM-PPO + AD
-is not written yet (the FM-policy issue); its entry comes with it.
+(ppo.py), and FA-OPD; (B) FA-OPD's learned reward: the heads under the same teacher (`--reward fa-opd`), and FM-PPO
+with FA-OPD's action distillation (`--beta 2`).
 
     python benchmark/run.py fm_heads --workers 2
 """
@@ -15,6 +15,7 @@ ALGORITHMS = {
     "fpo_true-reward": "fpo.py",
     "fm-a2c_fa-opd": "fm_ppo.py --variant a2c --reward fa-opd",
     "fm-ppo_fa-opd": "fm_ppo.py --reward fa-opd",
+    "fm-ppo-ad_fa-opd": "fm_ppo.py --reward fa-opd --beta 2",
     "fpo_fa-opd": "fpo.py --reward fa-opd",
     "ppo_true-reward": "ppo.py",
     "fa-opd": "faopd_ppo.py",
