@@ -516,7 +516,12 @@ if __name__ == "__main__":
         sys.exit(f"{message}; the last good checkpoint is kept: continue with --resume {checkpoint}")
 
     def on_signal(signum, frame):  # SIGTERM (a runner, a scheduler) or Ctrl-C, wherever it lands
-        stop("interrupted")
+        # It may land inside the writer's or the envs' code, holding their locks: closing them here could deadlock
+        # (it did, in tensorboard's writer), so it only leaves; SystemExit unwinds the stack, releasing them.
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        sys.exit(f"interrupted; the last good checkpoint is kept: continue with --resume "
+                 f"{os.path.join(run_dir, 'checkpoint.pt')}")
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
