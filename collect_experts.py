@@ -276,8 +276,14 @@ def check_args(args):
     if args.planner and args.env_id not in faopd_envs.PLANNER_TASKS[args.planner]:
         sys.exit(f"error: --planner {args.planner} solves {', '.join(faopd_envs.PLANNER_TASKS[args.planner])}, "
                  f"not {args.env_id}; pass --expert (a ppo.py model) for other tasks")
-    if args.demo_env_kwargs is not None and not isinstance(json.loads(args.demo_env_kwargs or "null"), dict):
-        sys.exit(f"error: --demo-env-kwargs {args.demo_env_kwargs!r} is not a JSON object")
+    if args.demo_env_kwargs is not None:
+        try:
+            demo_env_kwargs = json.loads(args.demo_env_kwargs)
+        except json.JSONDecodeError:
+            demo_env_kwargs = None
+        if not isinstance(demo_env_kwargs, dict):
+            sys.exit(f"error: --demo-env-kwargs {args.demo_env_kwargs!r} is not a JSON object; pass e.g. "
+                     "'{\"coverage\": 0.25}'")
 
 
 def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=None, make_act=None,

@@ -1,6 +1,7 @@
 """FM-PPO and FM-A2C: a flow-matching policy trained online by PPO with its explicit log-density, or by an actor-critic
-through its Euler steps: the flow-matching policy heads of FA-OPD's case study (paper: "Adversarial Dual On-Policy Distillation from Expressive Teacher", Sec. "Case Study: FM policy with
-online RL"; reference code github.com/vanzll/FA-OPD).
+through its Euler steps: the flow-matching policy heads of FA-OPD's case study (paper: "Adversarial Dual On-Policy
+Distillation from Expressive Teacher", Sec. "Case Study: FM policy with online RL"; reference code
+github.com/vanzll/FA-OPD).
 
 The policy is a flow over the action, bc_flow.py's convention: a velocity MLP v_θ(a_t, t | s) on the normalised
 state, noise a_0 ~ N(0, σ²I) at t = 0, the action at t = 1, K Euler steps. PPO needs log π_θ(a | s) of the taken
@@ -719,6 +720,7 @@ def a2c_losses(agent, s, actions, returns):
     return actor_loss, q_loss
 
 
+# >>> shared: flow-agent-io
 def save_model(path, agent, args, **extra):
     """The policy with its observation normaliser (`obs_rms.*` in the state dict), its sizes and `extra`."""
     torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features, "act_dim": agent.act_dim,
@@ -732,6 +734,7 @@ def load_model(path, args):
     agent = FlowAgent(ck["obs_dim"], ck["act_dim"], saved)
     agent.load_state_dict(ck["agent"])
     return agent
+# <<< shared: flow-agent-io
 
 
 # >>> shared: check-flags

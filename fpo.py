@@ -609,6 +609,7 @@ def draw_pairs(n, args, act_dim):
     return torch.rand(n, args.fpo_num_pairs), args.policy_noise_scale * torch.randn(n, args.fpo_num_pairs, act_dim)
 
 
+# >>> shared: flow-agent-io
 def save_model(path, agent, args, **extra):
     """The policy with its observation normaliser (`obs_rms.*` in the state dict), its sizes and `extra`."""
     torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features, "act_dim": agent.act_dim,
@@ -622,6 +623,7 @@ def load_model(path, args):
     agent = FlowAgent(ck["obs_dim"], ck["act_dim"], saved)
     agent.load_state_dict(ck["agent"])
     return agent
+# <<< shared: flow-agent-io
 
 
 # >>> shared: check-flags

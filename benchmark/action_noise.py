@@ -8,7 +8,6 @@ task; writes benchmark/results/pilots_faopd/action_noise.md.
 """
 
 import argparse
-import json
 import os
 import sys
 from types import SimpleNamespace
@@ -47,7 +46,10 @@ if __name__ == "__main__":
         rng = np.random.default_rng(0)
         rates = []
         for sigma in noises:
-            act = lambda o, sigma=sigma: (lambda m: m + sigma * rng.normal(size=m.shape))(agent.act(o))  # noqa: E731
+            def act(o, sigma=sigma):
+                mean = agent.act(o)
+                return mean + sigma * rng.normal(size=mean.shape)
+
             _, successes, _ = faopd_ppo.evaluate(act, env_args, args.episodes, seed=10_000 + run_args["seed"])
             rates.append(successes.mean())
         demo_path = run_args["demo_path"] or os.path.join(ROOT, "demos", run_args["env_id"].replace(":", "_") + ".npz")

@@ -18,6 +18,11 @@ TINY = ["--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2", "--upd
         "--eval-episodes", "2", "--num-threads", "1"]
 
 
+# The flow-policy heads on tests/fake_envs.py's contextual bandit (with the fake_env_demos fixture's PYTHONPATH).
+BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--num-steps", "16", "--num-minibatches",
+          "4", "--update-epochs", "4", "--eval-episodes", "50", "--no-reward-norm", "--learning-rate", "1e-3",
+          "--hidden-size", "64", "--num-threads", "1"]
+
 # Fast teacher/discriminator settings per script, for tests where only the plumbing matters.
 FAST = {"faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"],
         "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"],

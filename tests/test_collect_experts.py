@@ -113,7 +113,8 @@ def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
     (["--expert", os.path.join(ROOT, "experts", "Walker2d-v5", "expert.pt")],
      "error: the expert {walker} has obs/action dims 17/6, which Hopper-v5 does not; pass the expert of this "
      "--env-id"),
-    (["--num-demo-episodes", "0"], "error: --num-demo-episodes is 0; it must be ≥ 1")])
+    (["--num-demo-episodes", "0"], "error: --num-demo-episodes is 0; it must be ≥ 1"),
+    (["--demo-env-kwargs", "{bad"], "error: --demo-env-kwargs '{{bad' is not a JSON object")])
 def test_bad_expert_input_is_a_clear_error(tmp_path, extra, message):
     (tmp_path / "bad.pt").write_text("not a model")
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", *extra, cwd=tmp_path)

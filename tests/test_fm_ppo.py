@@ -11,11 +11,7 @@ import torch
 from torch.distributions import Normal
 
 import fm_ppo
-from conftest import TINY, run_dirs, run_script, scalar_series
-
-BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--num-steps", "16", "--num-minibatches",
-          "4", "--update-epochs", "4", "--eval-episodes", "50", "--no-reward-norm", "--learning-rate", "1e-3",
-          "--hidden-size", "64", "--num-threads", "1"]
+from conftest import BANDIT, TINY, run_dirs, run_script, scalar_series
 
 
 def smooth_agent(act_dim, steps=50, **overrides):

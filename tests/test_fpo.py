@@ -8,11 +8,7 @@ import pytest
 import torch
 
 import fpo
-from conftest import FAST, TINY, run_dirs, run_script, scalar_series
-
-BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--num-steps", "16", "--num-minibatches",
-          "4", "--update-epochs", "4", "--eval-episodes", "50", "--no-reward-norm", "--learning-rate", "1e-3",
-          "--hidden-size", "64", "--num-threads", "1"]
+from conftest import BANDIT, FAST, TINY, run_dirs, run_script, scalar_series
 
 
 def tiny_agent(**overrides):
