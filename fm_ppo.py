@@ -338,6 +338,29 @@ def evaluate(act, args, num_episodes, seed, video=None):
         running &= ~(term | trunc)
     envs.close()
     return returns, successes, lengths
+
+
+def load_for_evaluation(load_model, args):
+    """--eval-checkpoint's model, loaded by `load_model` and tried on one observation of the env: a one-line exit
+    if the file is missing, is not a model this script saved, or was trained on an env of other sizes."""
+    path, script = args.eval_checkpoint, os.path.basename(__file__)
+    if not os.path.isfile(path):
+        sys.exit(f"error: --eval-checkpoint {path!r} is not a file; pass a run's best.cleanrl_model (or the "
+                 "<exp-name>.cleanrl_model that --save-model writes)")
+    probe = make_vector_env(args, 1, "eval")
+    try:
+        agent = load_model(path, args)
+        with torch.random.fork_rng(devices=[]):  # a sampling policy: the evaluation's random stream stays as it was
+            action = np.asarray(agent.act(probe.reset(seed=args.seed)[0]))
+        if action.shape != (1, *probe.single_action_space.shape):
+            raise ValueError(f"its actions have shape {action.shape[1:]}, the env's {probe.single_action_space.shape}")
+    except Exception as e:  # not a torch file, another script's model, another env's sizes
+        sys.exit(f"error: --eval-checkpoint {path!r} is not a model of {script} for {args.env_id} "
+                 f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); pass a .cleanrl_model that "
+                 f"{script} saved on this env")
+    finally:
+        probe.close()
+    return agent
 # <<< shared: evaluation
 
 
@@ -803,7 +826,7 @@ if __name__ == "__main__":
     safe_env = args.env_id.replace(":", "_").replace("/", "_")
 
     if args.eval_checkpoint:
-        agent = load_model(args.eval_checkpoint, args)
+        agent = load_for_evaluation(load_model, args)
         returns, successes, _ = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
                                       seed=args.seed + 10_000)
         print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "

@@ -64,3 +64,28 @@ def test_demonstrations_of_another_env_or_out_of_bounds_are_refused(tmp_path, ho
         assert "were made on Other-v0, not on --env-id Hopper-v5" in message
         message = refusal(tmp_path, script, "--env-id", "Hopper-v5", "--demo-path", tmp_path / "wide.npz")
         assert "outside Hopper-v5's bounds [-1, 1]" in message
+
+
+def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refused(tmp_path):
+    import ppo
+
+    model = str(tmp_path / "hopper.cleanrl_model")
+    ppo.save_model(model, ppo.Agent(11, 3, 8), ppo.Args(hidden_size=8))  # Hopper-v5's sizes
+    (tmp_path / "text.cleanrl_model").write_text("not a model")
+
+    def outcome(script, path, env_id="Hopper-v5"):
+        proc = run_script(script, "--env-id", env_id, "--eval-checkpoint", path, "--eval-episodes", "1", cwd=tmp_path)
+        assert "Traceback" not in proc.stderr, proc.stderr
+        return proc.returncode, last_line(proc.stdout if proc.returncode == 0 else proc.stderr)
+
+    assert outcome("ppo.py", model)[1].startswith(f"eval of {model} on Hopper-v5 over 1 episodes")  # the control
+    assert outcome("ppo.py", str(tmp_path / "missing"))[1].endswith("is not a file; pass a run's best.cleanrl_model "
+                                                                    "(or the <exp-name>.cleanrl_model that "
+                                                                    "--save-model writes)")
+    for script, path, env_id in [("ppo.py", str(tmp_path / "text.cleanrl_model"), "Hopper-v5"),
+                                 ("faopd_ppo.py", model, "Walker2d-v5"),  # another env's sizes
+                                 ("bc_flow.py", model, "Hopper-v5"), ("fpo.py", model, "Hopper-v5")]:
+        code, line = outcome(script, path, env_id)
+        assert code != 0 and line.startswith(f"error: --eval-checkpoint {path!r} is not a model of {script} for "
+                                             f"{env_id}"), (script, line)
+    assert not (tmp_path / "runs").exists()
