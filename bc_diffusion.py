@@ -436,6 +436,11 @@ if __name__ == "__main__":
     # <<< shared: device
     agent = DiffusionPolicy(obs_dim, act_dim, args)
     # >>> shared: logging
+    if args.track:
+        try:
+            import wandb
+        except ImportError:
+            sys.exit("error: --track needs wandb, which is not installed: `pip install wandb`, or run without --track")
     resume_state = load_checkpoint(args.resume, args) if args.resume else None
     if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
         run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
@@ -448,8 +453,6 @@ if __name__ == "__main__":
     except OSError:
         sys.exit(f"error: another process is writing {run_dir}; let it end (or stop it), then --resume")
     if args.track:
-        import wandb
-
         wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
                    config=vars(args), name=run_name, monitor_gym=True, save_code=True)
     writer = SummaryWriter(run_dir)

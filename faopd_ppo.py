@@ -704,6 +704,18 @@ def check_flags(args, rules):
 # <<< shared: check-flags
 
 
+# >>> shared: check-batch
+def check_batch(args):
+    """The rollout batch splits into minibatches of at least 2 transitions (advantages are normalised per minibatch)."""
+    if args.num_minibatches > args.num_envs * args.num_steps:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
+                 f"{args.num_envs * args.num_steps}); use at most that many")
+    if args.norm_adv and args.num_envs * args.num_steps // args.num_minibatches < 2:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} leaves one transition per minibatch, whose "
+                 "advantage cannot be normalised; use fewer minibatches (or --no-norm-adv)")
+# <<< shared: check-batch
+
+
 # >>> shared: check-ppo-flags
 def check_ppo_flags(args):
     """The flags every PPO script shares (see check_flags)."""
@@ -712,9 +724,7 @@ def check_ppo_flags(args):
                        "≥ 0": "eval_every ent_coef vf_coef",
                        "> 0": "adam_eps clip_coef max_grad_norm target_kl",
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
-    if args.num_minibatches > args.num_envs * args.num_steps:
-        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
-                 f"{args.num_envs * args.num_steps}); use at most that many")
+    check_batch(args)
 # <<< shared: check-ppo-flags
 
 
@@ -790,6 +800,11 @@ if __name__ == "__main__":
     # <<< shared: teacher-setup
 
     # >>> shared: logging
+    if args.track:
+        try:
+            import wandb
+        except ImportError:
+            sys.exit("error: --track needs wandb, which is not installed: `pip install wandb`, or run without --track")
     resume_state = load_checkpoint(args.resume, args) if args.resume else None
     if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
         run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
@@ -802,8 +817,6 @@ if __name__ == "__main__":
     except OSError:
         sys.exit(f"error: another process is writing {run_dir}; let it end (or stop it), then --resume")
     if args.track:
-        import wandb
-
         wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
                    config=vars(args), name=run_name, monitor_gym=True, save_code=True)
     writer = SummaryWriter(run_dir)

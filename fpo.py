@@ -682,15 +682,25 @@ def check_teacher_flags(args):
 # <<< shared: check-teacher-flags
 
 
+# >>> shared: check-batch
+def check_batch(args):
+    """The rollout batch splits into minibatches of at least 2 transitions (advantages are normalised per minibatch)."""
+    if args.num_minibatches > args.num_envs * args.num_steps:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
+                 f"{args.num_envs * args.num_steps}); use at most that many")
+    if args.norm_adv and args.num_envs * args.num_steps // args.num_minibatches < 2:
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} leaves one transition per minibatch, whose "
+                 "advantage cannot be normalised; use fewer minibatches (or --no-norm-adv)")
+# <<< shared: check-batch
+
+
 def check_args(args):
     check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
                               "hidden_size num_threads depth policy_time_embed_dim num_inference_steps fpo_num_pairs",
                        "≥ 0": "eval_every vf_coef",
                        "> 0": "adam_eps clip_coef max_grad_norm target_kl policy_noise_scale",
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
-    if args.num_minibatches > args.num_envs * args.num_steps:
-        sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
-                 f"{args.num_envs * args.num_steps}); use at most that many")
+    check_batch(args)
     check_teacher_flags(args)
 
 
@@ -750,6 +760,11 @@ if __name__ == "__main__":
             return torch.cat([states_norm, torch.zeros(len(states_norm), flag_dim), acts], 1)
         # <<< shared: teacher-setup
     # >>> shared: logging
+    if args.track:
+        try:
+            import wandb
+        except ImportError:
+            sys.exit("error: --track needs wandb, which is not installed: `pip install wandb`, or run without --track")
     resume_state = load_checkpoint(args.resume, args) if args.resume else None
     if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
         run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
@@ -762,8 +777,6 @@ if __name__ == "__main__":
     except OSError:
         sys.exit(f"error: another process is writing {run_dir}; let it end (or stop it), then --resume")
     if args.track:
-        import wandb
-
         wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
                    config=vars(args), name=run_name, monitor_gym=True, save_code=True)
     writer = SummaryWriter(run_dir)

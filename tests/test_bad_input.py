@@ -1,6 +1,7 @@
 """Bad input ends in one line that names the flag or file and what to do, before any work: no traceback, no
 run folder. Every script checks its flags the same way (a shared section); each is tried on a few."""
 
+import importlib.util
 import json
 
 import numpy as np
@@ -35,7 +36,9 @@ OTHER_CASES = {
     "fm_ppo.py": [(["--beta", "1"], "error: --beta 1.0 distils FA-OPD's teacher, which only --reward fa-opd trains"),
                   (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
-               (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1")],
+               (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1"),
+               (["--num-envs", "1", "--num-steps", "4", "--num-minibatches", "4"],  # its advantages' std: NaN
+                "error: --num-minibatches 4 leaves one transition per minibatch")],
 }
 CASES = [("faopd_ppo.py", *case) for case in FAOPD_CASES] + \
         [(script, *case) for script, cases in OTHER_CASES.items() for case in cases]
@@ -89,3 +92,10 @@ def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refuse
         assert code != 0 and line.startswith(f"error: --eval-checkpoint {path!r} is not a model of {script} for "
                                              f"{env_id}"), (script, line)
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("wandb") is not None, reason="wandb is installed here")
+@pytest.mark.parametrize("script", ["ppo.py", "bc_diffusion.py"])
+def test_track_without_wandb_is_refused_before_a_run_folder_is_made(tmp_path, script, hopper_demo):
+    demo = [] if script == "ppo.py" else ["--demo-path", hopper_demo]
+    assert refusal(tmp_path, script, "--track", *demo).startswith("error: --track needs wandb, which is not installed")
