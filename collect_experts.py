@@ -276,6 +276,23 @@ def check_args(args):
     if args.planner and args.env_id not in faopd_envs.PLANNER_TASKS[args.planner]:
         sys.exit(f"error: --planner {args.planner} solves {', '.join(faopd_envs.PLANNER_TASKS[args.planner])}, "
                  f"not {args.env_id}; pass --expert (a ppo.py model) for other tasks")
+    sizes = [size.strip() for size in args.demo_sizes.split(",") if size.strip()]
+    for size in sizes:
+        count = size[:-len("transitions")] if size.endswith("transitions") else size
+        if not (count.isdigit() and int(count) >= 1):
+            sys.exit(f"error: --demo-sizes {args.demo_sizes!r} holds {size!r}; each size counts trajectories (`5`) "
+                     "or transitions (`2500transitions`), at least 1")
+    if not args.demo_name and args.default_demo not in [*sizes, "pool"]:
+        sys.exit(f"error: --default-demo {args.default_demo!r} is none of --demo-sizes {args.demo_sizes!r} or pool")
+    if args.demo_closest_return is not None and not np.isfinite(args.demo_closest_return):
+        sys.exit(f"error: --demo-closest-return is {args.demo_closest_return}; pass a finite return")
+    try:  # before the rollouts, so that a folder that cannot be written loses no work
+        os.makedirs(args.demo_dir, exist_ok=True)
+        if not os.access(args.demo_dir, os.W_OK):
+            raise PermissionError("not writable")
+    except OSError as e:
+        sys.exit(f"error: --demo-dir {args.demo_dir!r} cannot be written ({e.strerror or e}); pass a folder you can "
+                 "write")
     if args.demo_env_kwargs is not None:
         try:
             demo_env_kwargs = json.loads(args.demo_env_kwargs)
@@ -459,8 +476,6 @@ if __name__ == "__main__":
             subsets[size] = first_transitions(kept, int(size[:-len("transitions")])) \
                 if size.endswith("transitions") else kept[:int(size)]
             names[size] = f"{safe_env}_{size}.npz" if size.endswith("transitions") else f"{safe_env}_{size}traj.npz"
-        if args.default_demo not in subsets:
-            sys.exit(f"error: --default-demo {args.default_demo!r} is none of --demo-sizes {args.demo_sizes!r} or pool")
         names[args.default_demo] = f"{safe_env}.npz"  # the file every script loads by default
     for key, subset in subsets.items():
         if key == "pool" and not args.write_pool and names[key] != f"{safe_env}.npz" and not args.demo_name:

@@ -114,7 +114,13 @@ def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
      "error: the expert {walker} has obs/action dims 17/6, which Hopper-v5 does not; pass the expert of this "
      "--env-id"),
     (["--num-demo-episodes", "0"], "error: --num-demo-episodes is 0; it must be ≥ 1"),
-    (["--demo-env-kwargs", "{bad"], "error: --demo-env-kwargs '{{bad' is not a JSON object")])
+    (["--demo-env-kwargs", "{bad"], "error: --demo-env-kwargs '{{bad' is not a JSON object"),
+    # refused before the rollouts, not after them (the work was lost)
+    (["--demo-sizes", "1,5xtransitions"], "error: --demo-sizes '1,5xtransitions' holds '5xtransitions'"),
+    (["--demo-sizes", "0"], "error: --demo-sizes '0' holds '0'"),
+    (["--default-demo", "7"], "error: --default-demo '7' is none of --demo-sizes '1' or pool"),
+    (["--demo-closest-return", "nan"], "error: --demo-closest-return is nan; pass a finite return"),
+    (["--demo-dir", "bad.pt/demos"], "error: --demo-dir 'bad.pt/demos' cannot be written")])
 def test_bad_expert_input_is_a_clear_error(tmp_path, extra, message):
     (tmp_path / "bad.pt").write_text("not a model")
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", *extra, cwd=tmp_path)
