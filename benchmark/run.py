@@ -175,13 +175,19 @@ def main(argv=None):
     parser.add_argument("--workdir", default=REPO,
                         help="where runs/ and benchmark/results/ are written (default: this repository)")
     args = parser.parse_args(argv)
+    if args.workers < 1:
+        raise SystemExit(f"error: --workers is {args.workers}; it must be ≥ 1")
 
     grid = load_grid(args.grid)
     runs = expand(grid)
     if args.only:
         import re
 
-        runs = [r for r in runs if re.search(args.only, r.run_id)]
+        try:
+            only = re.compile(args.only)
+        except re.error as e:
+            raise SystemExit(f"error: --only {args.only!r} is not a regular expression ({e}); e.g. 'Hopper.*seed1'")
+        runs = [r for r in runs if only.search(r.run_id)]
     workdir = os.path.abspath(args.workdir)
     missing = sorted({r.argv[1] for r in runs if not os.path.exists(os.path.join(REPO, r.argv[1]))})
     if missing:

@@ -66,6 +66,10 @@ def test_bad_grid_errors(tmp_path):
     dup_grid.ALGORITHMS["ax"] = "faopd_ppo.py"  # a + "x" and ax + "" are the same run
     with pytest.raises(SystemExit, match="duplicate runs"):
         runner.expand(dup_grid)
+    with pytest.raises(SystemExit, match=r"--only '\(' is not a regular expression"):
+        runner.main([dup, "--only", "(", "--dry-run", "--workdir", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--workers is 0; it must be ≥ 1"):
+        runner.main([dup, "--workers", "0", "--dry-run", "--workdir", str(tmp_path)])
 
 
 def run_runner(grid_path, workdir, *extra, timeout=400):
