@@ -770,8 +770,11 @@ if __name__ == "__main__":
         run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
     else:
         run_dir = os.path.join("runs", run_name)
-    os.makedirs(run_dir, exist_ok=True)
-    run_lock = open(os.path.join(run_dir, "run.lock"), "w")
+    try:
+        os.makedirs(run_dir, exist_ok=True)
+        run_lock = open(os.path.join(run_dir, "run.lock"), "w")
+    except OSError as e:
+        sys.exit(f"error: cannot write the run folder {run_dir} ({e.strerror}); run where runs/ can be written")
     try:  # held until this process ends: two processes never write one run
         fcntl.flock(run_lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

@@ -99,3 +99,10 @@ def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refuse
 def test_track_without_wandb_is_refused_before_a_run_folder_is_made(tmp_path, script, hopper_demo):
     demo = [] if script == "ppo.py" else ["--demo-path", hopper_demo]
     assert refusal(tmp_path, script, "--track", *demo).startswith("error: --track needs wandb, which is not installed")
+
+
+def test_a_run_folder_that_cannot_be_made_is_one_line(tmp_path):
+    (tmp_path / "runs").write_text("a file where the runs folder should be")
+    proc = run_script("ppo.py", "--total-timesteps", "8", cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert last_line(proc.stderr).startswith("error: cannot write the run folder runs/Hopper-v5__ppo__1__")
