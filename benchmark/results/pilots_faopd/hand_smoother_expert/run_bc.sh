@@ -1,4 +1,9 @@
 #!/bin/bash
+# FP on the two 2000-transition datasets of README.md, 2 seeds. The shipped slice was made with:
+#   python -c "import numpy as np, json; d = dict(np.load('demos/faopd_envs_HandRotate-v0.npz')); n = 2000
+#   out = {k: (v[:n] if k != 'metadata' else v) for k, v in d.items()}; out['truncations'][-1] |= not out['terminations'][-1]
+#   m = json.loads(str(d['metadata'])); m['num_transitions'] = n; out['metadata'] = np.array(json.dumps(m))
+#   np.savez('/tmp/hand_shipped_2000.npz', **out)"
 cd /work/main
 for seed in 1 2; do
 for name in shipped k4; do
