@@ -1,5 +1,6 @@
 """FA-OPD with its final defaults on all six tasks at the cpu budgets, 3 seeds, from each task's shipped
-default demonstrations, with the offline cloners FP and DP on the same data as the floor.
+default demonstrations, with the offline cloners FP and DP on the same data as the floor and the plain PPO on
+the true reward as the reference of the runs table's SPS ratio.
 
     python benchmark/run.py faopd6                 # ≈ 4 h on a 2-core machine; resumable: rerun to continue
     python benchmark/report.py faopd6 --update-readme
@@ -22,6 +23,8 @@ ALGORITHMS = {
     # the earlier default, the AD term summed over the action dimensions (README "FA-OPD on the six tasks"): its
     # finished runs are kept; its goal-task seed-2 runs were never made (exclude it: --only 'fa-opd__|fp__|dp__')
     "fa-opd-adsum": {"command": "faopd_ppo.py --ad-reduction sum", "seeds": [1, 2]},
+    # the plain PPO on the true reward, same sizes and budgets: the reference the SPS ratio divides by
+    "ppo-true-reward": "ppo.py",
     "fp": "bc_flow.py",
     "dp": "bc_diffusion.py",
 }
