@@ -269,6 +269,19 @@ def parse_args():
     return tyro.cli(Args, default=Args(env_id=env_id, **RECIPES.get(env_id, {})))
 
 
+def demo_sizes(args):
+    """--demo-sizes as (name, count, by_transitions) triples; a one-line exit if one is not a count ≥ 1."""
+    sizes = []
+    for size in [size.strip() for size in args.demo_sizes.split(",") if size.strip()]:
+        by_transitions = size.endswith("transitions")
+        count = size[:-len("transitions")] if by_transitions else size
+        if not (count.isdigit() and int(count) >= 1):
+            sys.exit(f"error: --demo-sizes {args.demo_sizes!r} holds {size!r}; each size counts trajectories (`5`) "
+                     "or transitions (`2500transitions`), at least 1")
+        sizes.append((size, int(count), by_transitions))
+    return sizes
+
+
 def check_args(args):
     check_flags(args, {"≥ 1": "num_threads eval_episodes num_demo_episodes mppi_samples mppi_horizon",
                        "≥ 0": "demo_min_length expert_action_noise mppi_knots",
@@ -276,13 +289,7 @@ def check_args(args):
     if args.planner and args.env_id not in faopd_envs.PLANNER_TASKS[args.planner]:
         sys.exit(f"error: --planner {args.planner} solves {', '.join(faopd_envs.PLANNER_TASKS[args.planner])}, "
                  f"not {args.env_id}; pass --expert (a ppo.py model) for other tasks")
-    sizes = [size.strip() for size in args.demo_sizes.split(",") if size.strip()]
-    for size in sizes:
-        count = size[:-len("transitions")] if size.endswith("transitions") else size
-        if not (count.isdigit() and int(count) >= 1):
-            sys.exit(f"error: --demo-sizes {args.demo_sizes!r} holds {size!r}; each size counts trajectories (`5`) "
-                     "or transitions (`2500transitions`), at least 1")
-    if not args.demo_name and args.default_demo not in [*sizes, "pool"]:
+    if not args.demo_name and args.default_demo not in [name for name, _, _ in demo_sizes(args)] + ["pool"]:
         sys.exit(f"error: --default-demo {args.default_demo!r} is none of --demo-sizes {args.demo_sizes!r} or pool")
     if args.demo_closest_return is not None and not np.isfinite(args.demo_closest_return):
         sys.exit(f"error: --demo-closest-return is {args.demo_closest_return}; pass a finite return")
@@ -472,10 +479,9 @@ if __name__ == "__main__":
         names = {"pool": f"{safe_env}{demo_tag}.npz"}
     else:
         subsets, names = {"pool": kept}, {"pool": f"{safe_env}_pool{len(kept)}.npz"}
-        for size in [s.strip() for s in args.demo_sizes.split(",") if s.strip()]:
-            subsets[size] = first_transitions(kept, int(size[:-len("transitions")])) \
-                if size.endswith("transitions") else kept[:int(size)]
-            names[size] = f"{safe_env}_{size}.npz" if size.endswith("transitions") else f"{safe_env}_{size}traj.npz"
+        for size, count, by_transitions in demo_sizes(args):
+            subsets[size] = first_transitions(kept, count) if by_transitions else kept[:count]
+            names[size] = f"{safe_env}_{size}.npz" if by_transitions else f"{safe_env}_{size}traj.npz"
         names[args.default_demo] = f"{safe_env}.npz"  # the file every script loads by default
     for key, subset in subsets.items():
         if key == "pool" and not args.write_pool and names[key] != f"{safe_env}.npz" and not args.demo_name:
