@@ -547,6 +547,8 @@ def check_flags(args, rules):
             value = getattr(args, name)
             if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
+        sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:
@@ -584,8 +586,8 @@ def check_ppo_flags(args):
 def check_args(args):
     check_ppo_flags(args)
     check_flags(args, {"≥ 1": "diffusion_steps disc_hidden_size disc_depth time_embed_dim disc_batch_size "
-                              "reward_update_freq num_samples",
-                       "≥ 0": "disc_epochs logit_clip reward_clip",
+                              "reward_update_freq num_samples disc_epochs",
+                       "≥ 0": "logit_clip reward_clip",
                        "> 0": "disc_lr beta_start beta_end"})
 
 

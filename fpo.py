@@ -662,6 +662,8 @@ def check_flags(args, rules):
             value = getattr(args, name)
             if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
+        sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:
@@ -676,8 +678,8 @@ def check_flags(args, rules):
 def check_teacher_flags(args):
     """The FA-OPD teacher's flags (see check_flags)."""
     check_flags(args, {"≥ 1": "discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
-                              "reward_update_freq num_samples train_num_samples chunk_size",
-                       "≥ 0": "disc_updates expert_loss_rate logit_clip reward_clip",
+                              "reward_update_freq num_samples train_num_samples chunk_size disc_updates",
+                       "≥ 0": "expert_loss_rate logit_clip reward_clip",
                        "> 0": "disc_lr temperature noise_scale"})
 # <<< shared: check-teacher-flags
 

@@ -564,6 +564,8 @@ def check_flags(args, rules):
             value = getattr(args, name)
             if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
+        sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:
@@ -600,8 +602,8 @@ def check_ppo_flags(args):
 
 def check_args(args):
     check_ppo_flags(args)
-    check_flags(args, {"≥ 1": "disc_hidden_size disc_batch_size reward_update_freq vail_z_dim",
-                       "≥ 0": "disc_epochs vail_info_constraint vail_beta_lr vail_beta_init gp_lambda logit_clip "
+    check_flags(args, {"≥ 1": "disc_hidden_size disc_batch_size reward_update_freq vail_z_dim disc_epochs",
+                       "≥ 0": "vail_info_constraint vail_beta_lr vail_beta_init gp_lambda logit_clip "
                               "reward_clip",
                        "> 0": "disc_lr"})
 

@@ -381,6 +381,8 @@ def check_flags(args, rules):
             value = getattr(args, name)
             if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
+    if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
+        sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:

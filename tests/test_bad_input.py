@@ -18,6 +18,8 @@ FAOPD_CASES = [
     (["--learning-rate", "1e39"], "error: --learning-rate is 1e+39; it must be in (0, 1]"),
     (["--gamma", "1.5"], "error: --gamma is 1.5; it must be in (0, 1]"),
     (["--num-samples", "0"], "error: --num-samples is 0; it must be ≥ 1"),
+    (["--disc-updates", "0"], "error: --disc-updates is 0; it must be ≥ 1"),  # an untrained teacher (was a NameError)
+    (["--seed", "-1"], "error: --seed is -1; it must be in [0, 2**31)"),  # gymnasium's ValueError, after the setup
     (["--num-minibatches", "5000"], "error: --num-minibatches 5000 exceeds the batch"),
     (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
     (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),
@@ -26,11 +28,14 @@ FAOPD_CASES = [
 ]
 OTHER_CASES = {
     "gail_ppo.py": [(["--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0"),
-                    (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1")],
-    "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1")],
+                    (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1"),
+                    (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1")],
+    "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1"),
+                     (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1")],
     "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
                    (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object")],
-    "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1")],
+    "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1"),
+                        (["--seed", "4294967296"], "error: --seed is 4294967296; it must be in [0, 2**31)")],
     "fpo.py": [(["--fpo-num-pairs", "0"], "error: --fpo-num-pairs is 0; it must be ≥ 1"),
                (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
     "fm_ppo.py": [(["--beta", "1"], "error: --beta 1.0 distils FA-OPD's teacher, which only --reward fa-opd trains"),
