@@ -303,6 +303,9 @@ def check_args(args):
     check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth time_embed_dim num_diffusion_steps "
                               "eval_episodes num_threads",
                        "≥ 0": "eval_every num_inference_steps clip_sample", "> 0": "learning_rate"})
+    if args.num_inference_steps > args.num_diffusion_steps:  # there are only T steps to take
+        sys.exit(f"error: --num-inference-steps {args.num_inference_steps} exceeds --num-diffusion-steps "
+                 f"{args.num_diffusion_steps}; use at most that (0 or T: ancestral DDPM)")
 
 
 def time_embedding(t, dim):

@@ -27,9 +27,18 @@ MEDIUM_MAZE = [  # gymnasium_robotics.envs.maze.maps.MEDIUM_MAZE (D4RL maze2d-me
 ]
 
 
+def check_ratios(init_noise_ratio, goal_noise_ratio):
+    """The noise ratios scale the start and goal ranges (README "Tasks"): a negative one is a typo, not a range."""
+    for name, value in (("init_noise_ratio", init_noise_ratio), ("goal_noise_ratio", goal_noise_ratio)):
+        if not (isinstance(value, (int, float)) and 0 <= value < np.inf):
+            raise ValueError(f"{name} is {value!r}; it must be a number ≥ 0")
+
+
 def maze_cells(coverage=1.0, cell_seed=0):
     """The free cells start and goal cells are drawn from: the first round(coverage · n) of a fixed
     permutation of all free cells, so that the 25 % set lies inside the 50 % set, and so on."""
+    if not (isinstance(coverage, (int, float)) and 0 < coverage <= 1):
+        raise ValueError(f"coverage is {coverage!r}; it must be a fraction of the cells in (0, 1]")
     free = [(i, j) for i, row in enumerate(MEDIUM_MAZE) for j, v in enumerate(row) if v == 0]
     order = np.random.default_rng(cell_seed).permutation(len(free))
     n = max(2, int(round(coverage * len(free))))
@@ -47,6 +56,7 @@ class Maze2d(gym.Env):
     def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, coverage=1.0, cell_seed=0, render_mode=None):
         from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
 
+        check_ratios(init_noise_ratio, goal_noise_ratio)
         self.maze_env = PointMazeEnv(maze_map=MEDIUM_MAZE, render_mode=render_mode, continuing_task=True)
         self.init_noise_ratio, self.goal_noise_ratio = init_noise_ratio, goal_noise_ratio
         self.cells = maze_cells(coverage, cell_seed)
@@ -150,6 +160,7 @@ class FetchPick(_RobotGoalTask):
     ends there (reward 1, else 0)."""
 
     def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, render_mode=None):
+        check_ratios(init_noise_ratio, goal_noise_ratio)
         super().__init__(_fetch_pick_class()(init_noise_ratio, goal_noise_ratio, render_mode=render_mode))
         self.observation_space = spaces.Box(-np.inf, np.inf, (16,), np.float64)
 
@@ -208,6 +219,7 @@ class HandRotate(_RobotGoalTask):
     Success: rotation error < 0.1 rad; the episode ends there (reward 1, else 0)."""
 
     def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, render_mode=None):
+        check_ratios(init_noise_ratio, goal_noise_ratio)
         super().__init__(_hand_rotate_class()(init_noise_ratio, goal_noise_ratio, render_mode=render_mode))
         self.observation_space = spaces.Box(-np.inf, np.inf, (65,), np.float64)
 
@@ -225,6 +237,7 @@ class AntGoal(gym.Wrapper):
     radius, success_radius = 5.0, 0.5
 
     def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, render_mode=None):
+        check_ratios(init_noise_ratio, goal_noise_ratio)
         super().__init__(gym.make("Ant-v5", terminate_when_unhealthy=False, include_cfrc_ext_in_observation=False,
                                   exclude_current_positions_from_observation=False,
                                   reset_noise_scale=0.1 * init_noise_ratio, render_mode=render_mode,

@@ -25,6 +25,10 @@ FAOPD_CASES = [
     (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),
     (["--env-kwargs", '{"no_such_kwarg": 1}'], "error: cannot make env 'Hopper-v5'"),
     (["--env-id", "NoSuchEnv-v0"], "error: cannot make env 'NoSuchEnv-v0'"),
+    (["--env-id", "faopd_envs:Maze2d-v0", "--env-kwargs", '{"coverage": 7}'],  # was taken, as all the cells
+     "error: cannot make env 'faopd_envs:Maze2d-v0' with kwargs {\"coverage\": 7}: coverage is 7; it must be"),
+    (["--env-id", "faopd_envs:AntGoal-v0", "--env-kwargs", '{"goal_noise_ratio": -1}'],
+     "error: cannot make env 'faopd_envs:AntGoal-v0' with kwargs {\"goal_noise_ratio\": -1}: goal_noise_ratio is -1"),
 ]
 OTHER_CASES = {
     "gail_ppo.py": [(["--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0"),
@@ -35,7 +39,8 @@ OTHER_CASES = {
     "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
                    (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object")],
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1"),
-                        (["--seed", "4294967296"], "error: --seed is 4294967296; it must be in [0, 2**31)")],
+                        (["--seed", "4294967296"], "error: --seed is 4294967296; it must be in [0, 2**31)"),
+                        (["--num-inference-steps", "200"], "error: --num-inference-steps 200 exceeds --num-diffusion-steps 100")],
     "fpo.py": [(["--fpo-num-pairs", "0"], "error: --fpo-num-pairs is 0; it must be ≥ 1"),
                (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
     "fm_ppo.py": [(["--beta", "1"], "error: --beta 1.0 distils FA-OPD's teacher, which only --reward fa-opd trains"),
