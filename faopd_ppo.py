@@ -394,7 +394,8 @@ def state_digest(obj, digest=None):
 
 def load_checkpoint(path, args):
     """The state a --resume checkpoint holds; a one-line exit if it is missing or corrupted, or was written by
-    another script or with other flags."""
+    another script or with other flags. Flags not given on the command line take the run's own values (in
+    `args`), so `--resume <checkpoint>` alone continues the run as it was started."""
     if not os.path.isfile(path):
         sys.exit(f"error: --resume {path!r} is not a file; pass the checkpoint.pt of an interrupted run")
     try:
@@ -408,6 +409,11 @@ def load_checkpoint(path, args):
     script = os.path.basename(__file__)
     if state.get("script") != script:
         sys.exit(f"error: --resume {path!r} was written by {state.get('script')}, not {script}; resume it with that")
+    given = {a.split("=")[0][2:].replace("_", "-") for a in sys.argv[1:] if a.startswith("--")}
+    for key, value in state["args"].items():
+        flag = key.replace("_", "-")
+        if hasattr(args, key) and not {flag, "no-" + flag} & given:
+            setattr(args, key, value)
     for key, value in vars(args).items():
         if key not in RESUME_MAY_CHANGE and key in state["args"] and state["args"][key] != value:
             sys.exit(f"error: --resume {path!r} was made with --{key.replace('_', '-')} {state['args'][key]!r}, "
@@ -749,6 +755,7 @@ def check_args(args):
 if __name__ == "__main__":
     # >>> shared: setup
     args = tyro.cli(Args)
+    resume_state = load_checkpoint(args.resume, args) if args.resume else None  # takes the run's own flags
     check_args(args)
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
@@ -807,9 +814,13 @@ if __name__ == "__main__":
             import wandb
         except ImportError:
             sys.exit("error: --track needs wandb, which is not installed: `pip install wandb`, or run without --track")
-    resume_state = load_checkpoint(args.resume, args) if args.resume else None
     if resume_state:  # the run goes on in the checkpoint's own folder, wherever this is started from
         run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
+        if resume_state.get("finished") and all(getattr(args, key, 0) <= resume_state["args"].get(key, 0)
+                                                for key in ("total_timesteps", "num_gradient_steps")):
+            print(f"{run_dir} is finished (final.json); nothing to do (a larger --total-timesteps or "
+                  "--num-gradient-steps extends it)")
+            sys.exit(0)
     else:
         run_dir = os.path.join("runs", run_name)
     try:
@@ -906,14 +917,14 @@ if __name__ == "__main__":
                 "return_rms": return_rms.state_dict(), "best_eval_score": best_eval_score, "sps": sps}
 
     # >>> shared: checkpointing
-    def save_checkpoint(iteration):
+    def save_checkpoint(iteration, finished=False):
         """Everything that shapes the rest of the run, with its checksum, written atomically (an interruption
-        never leaves half a file)."""
+        never leaves half a file); `finished`: after the final evaluation."""
         with open(eval_csv) as f:
             eval_rows = len(f.readlines()) - 1  # a resumed run drops rows written after this checkpoint
         state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
                  "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
-                 "args": vars(args), "eval_rows": eval_rows, "wall_s": previous_wall_s + time.time() - start_time,
+                 "args": vars(args), "eval_rows": eval_rows, "finished": finished, "wall_s": previous_wall_s + time.time() - start_time,
                  "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
                          "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
         state.update(extra_checkpoint_state())
@@ -1231,7 +1242,7 @@ if __name__ == "__main__":
     with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
     os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
-    save_checkpoint(args.num_iterations)  # now counting the final row: a longer --total-timesteps extends the run
+    save_checkpoint(args.num_iterations, finished=True)  # now counting the final row: a longer --total-timesteps extends the run
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
           f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
           f"{ev['sampled_success_rate']:.2f}), SPS {sps}")

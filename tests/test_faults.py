@@ -78,11 +78,15 @@ def test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result(
         assert torch.equal(value, resumed_end["agent"][key]), key
     assert torch.equal(whole_end["rng"]["torch"], resumed_end["rng"]["torch"])
     assert [int(r["global_step"]) for r in eval_rows(folder)] == [256, 512]
+    # Resumed once more, finished: nothing is redone (the final row was appended a second time before).
+    again = run_script("faopd_ppo.py", "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path / "b")
+    assert again.returncode == 0 and f"{folder} is finished (final.json); nothing to do" in again.stdout, again.stderr
+    assert without_wall_clock(eval_rows(folder)) == without_wall_clock(eval_rows(whole_dir))
 
 
 def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper_demo):
     """Killed early in a run of eight iterations: while another process holds the run, --resume is refused;
-    resumed from another directory, the run finishes in its own folder with every evaluation once, the
+    resumed from another directory with no flag but --resume, the run finishes in its own folder with every evaluation once, the
     optimiser's step count of an uninterrupted run, and a best model saved after the checkpoint kept."""
     args = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER, "--eval-every", "512",
             "--total-timesteps", "1024"]
@@ -104,7 +108,8 @@ def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper
 
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    resumed = run_script("faopd_ppo.py", *args, "--resume", os.path.join(folder, "checkpoint.pt"), cwd=elsewhere)
+    # `--resume` alone: the flags the run was started with come from its checkpoint (Hopper, TINY's sizes, ...).
+    resumed = run_script("faopd_ppo.py", "--resume", os.path.join(folder, "checkpoint.pt"), cwd=elsewhere)
     assert resumed.returncode == 0, resumed.stderr
     assert not (elsewhere / "runs").exists() and run_dirs(tmp_path) == [folder]
     rows = eval_rows(folder)
