@@ -13,6 +13,7 @@ over all T steps, or DDIM (η = 0) over `--num-inference-steps` < T evenly space
 
 import fcntl
 import hashlib
+import inspect
 import json
 import os
 import random
@@ -134,6 +135,20 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
     if not isinstance(envs.single_action_space, gym.spaces.Box):
         sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
                  "these scripts need continuous (Box) actions")
+    creator = envs.envs[0].spec.entry_point  # the kwargs' types, from its defaults: "yes" would be taken as True
+    creator = gym.envs.registration.load_env_creator(creator) if isinstance(creator, str) else creator
+    defaults = {key: p.default for key, p in inspect.signature(creator).parameters.items()}
+    for key, value in env_kwargs.items():
+        default = defaults.get(key)
+        if isinstance(default, bool):
+            typed = isinstance(value, bool)
+        elif isinstance(default, (int, float)):
+            typed = isinstance(value, (int, float)) and not isinstance(value, bool)
+        else:
+            typed = isinstance(value, {tuple: (list, tuple), str: str}.get(type(default), object))
+        if not typed:
+            sys.exit(f"error: --env-kwargs gives {key} = {value!r}, but {args.env_id} takes a "
+                     f"{type(default).__name__} there (default {default!r}); pass one")
     return envs
 # <<< shared: make-env
 
@@ -295,6 +310,8 @@ def check_flags(args, rules):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
     if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
         sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
+    if not getattr(args, "exp_name", "x").strip() or "/" in getattr(args, "exp_name", ""):  # a run folder's name
+        sys.exit(f"error: --exp-name {args.exp_name!r} cannot name a run folder; pass a name without '/'")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:

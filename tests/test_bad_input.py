@@ -24,6 +24,9 @@ FAOPD_CASES = [
     (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
     (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),
     (["--env-kwargs", '{"no_such_kwarg": 1}'], "error: cannot make env 'Hopper-v5'"),
+    (["--env-kwargs", '{"terminate_when_unhealthy": "yes"}'],  # was taken as True
+     "error: --env-kwargs gives terminate_when_unhealthy = 'yes', but Hopper-v5 takes a bool there"),
+    (["--env-kwargs", '{"reset_noise_scale": true}'], "error: --env-kwargs gives reset_noise_scale = True"),
     (["--env-id", "NoSuchEnv-v0"], "error: cannot make env 'NoSuchEnv-v0'"),
     (["--env-id", "faopd_envs:Maze2d-v0", "--env-kwargs", '{"coverage": 7}'],  # was taken, as all the cells
      "error: cannot make env 'faopd_envs:Maze2d-v0' with kwargs {\"coverage\": 7}: coverage is 7; it must be"),
@@ -47,6 +50,8 @@ OTHER_CASES = {
                   (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
                (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1"),
+               (["--exp-name", "a/b"], "error: --exp-name 'a/b' cannot name a run folder"),  # was runs/…__a/b__1__…
+               (["--exp-name", ""], "error: --exp-name '' cannot name a run folder"),
                (["--num-envs", "1", "--num-steps", "4", "--num-minibatches", "4"],  # its advantages' std: NaN
                 "error: --num-minibatches 4 leaves one transition per minibatch")],
 }
