@@ -16,6 +16,7 @@ import glob
 import json
 import math
 import os
+import sys
 
 import numpy as np
 
@@ -57,7 +58,10 @@ def summarize(run_dir):
 
 def row(folder):
     final_path = os.path.join(folder, "final.json")
-    final = json.load(open(final_path)) if os.path.exists(final_path) else {}
+    try:
+        final = json.load(open(final_path)) if os.path.exists(final_path) else {}
+    except ValueError as e:  # a truncated or hand-edited file
+        sys.exit(f"error: {final_path} is unreadable ({e}); restore it (`git checkout -- '{final_path}'`) or rerun the run")
     if any(f.startswith("events") for f in os.listdir(folder)):
         diag = summarize(folder)
     elif os.path.exists(os.path.join(folder, "diagnostics.json")):

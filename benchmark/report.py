@@ -109,9 +109,13 @@ def collect(runs, workdir, out_dir):
                 with open(os.path.join(dest, "sps.csv"), "w") as f:
                     f.write("global_step,sps\n" + "".join(f"{s},{v:.1f}\n" for s, v in sps))
         if os.path.exists(os.path.join(dest, "final.json")):
-            record = load_record(dest)
+            try:
+                record = load_record(dest)
+                record["curve_metric"] = read_curve(dest, metric_of(run.task))
+            except (ValueError, KeyError, IndexError) as e:  # a truncated or hand-edited file
+                sys.exit(f"error: the compact logs in {dest} are unreadable ({type(e).__name__}: {e}); restore them "
+                         f"(`git checkout -- '{dest}'`) or delete that folder and its run's folder in runs/ to redo it")
             record.update(run_id=run.run_id, algorithm=run.algorithm, task=run.task)
-            record["curve_metric"] = read_curve(dest, metric_of(run.task))
             records.append(record)
     return records
 

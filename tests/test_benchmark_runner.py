@@ -278,6 +278,11 @@ def test_report_on_synthetic_logs(tmp_path):
     shutil.rmtree(tmp_path / "runs")
     report.write_report(grid, runs, str(tmp_path))
     assert open(out / "table.md").read() == table
+    # A truncated compact log: one line naming its folder (was a JSONDecodeError traceback), nothing rewritten.
+    (out / "runs" / "Hopper-v5__gail__seed2" / "final.json").write_text('{"return_mean": 5')
+    with pytest.raises(SystemExit, match=r"error: the compact logs in .*Hopper-v5__gail__seed2 are unreadable"):
+        report.write_report(grid, runs, str(tmp_path))
+    assert open(out / "table.md").read() == table
 
 
 def test_readme_block_replacement(tmp_path):
