@@ -28,6 +28,7 @@ When the grid is done, the report (benchmark/report.py) is written unless `--no-
 """
 
 import argparse
+import fcntl
 import os
 import shlex
 import sys
@@ -38,6 +39,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from grid import REPO, Run, expand, load_grid, log_rel_of, run_state  # noqa: E402,F401 (Run: for importers)
 
 COMPACT_OUTPUTS = ("final.json", "eval.csv")          # what a remote run sends back
+ELSEWHERE = "elsewhere"                               # a run another runner holds: skipped, not failed
 
 
 def command_for(run, root):
@@ -90,7 +92,18 @@ def run_local(runs, workers, workdir):
     codes = {}
 
     def one(run):
-        return run_command(command_for(run, workdir), run.run_glob, log_rel_of(run), workdir, REPO)[0]
+        """The run under a lock of its own: a second runner on the same grid (or on an overlapping --only) skips
+        what the first has in hand, instead of starting it again in a folder of its own."""
+        lock_path = os.path.join(workdir, "runs", "benchmark", run.study, "locks", f"{run.run_id}.lock")
+        os.makedirs(os.path.dirname(lock_path), exist_ok=True)
+        with open(lock_path, "w") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                return ELSEWHERE
+            if run_state(run, workdir)[0] == "finished":  # by another runner, since this one started
+                return 0
+            return run_command(command_for(run, workdir), run.run_glob, log_rel_of(run), workdir, REPO)[0]
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(one, run): run for run in runs}
@@ -152,10 +165,11 @@ class Progress:
 
     def report(self, run, code, where=None):
         self.done += 1
-        self.failed += code != 0
+        self.failed += code not in (0, ELSEWHERE)
         elapsed = time.time() - self.start
         eta = elapsed / self.done * (self.total - self.done)
-        status = "ok" if code == 0 else f"FAILED (exit {code}; see {log_rel_of(run)})"
+        status = ("ok" if code == 0 else "skipped: another runner is running it" if code == ELSEWHERE
+                  else f"FAILED (exit {code}; see {log_rel_of(run)})")
         host = f" on {where}" if where else ""
         print(f"[{self.done}/{self.total} done, {self.failed} failed, {elapsed / 60:.1f} min, "
               f"~{eta / 60:.0f} min left] {run.run_id}{host}: {status}", flush=True)
@@ -205,7 +219,7 @@ def main(argv=None):
     if todo:
         codes = run_local(todo, args.workers, workdir) if args.backend == "local" else \
             run_ray(todo, args.ray_address, args.ray_repo, workdir)
-        failed = [run_id for run_id, code in codes.items() if code != 0]
+        failed = [run_id for run_id, code in codes.items() if code not in (0, ELSEWHERE)]
     else:
         failed = []
     if not args.no_report:

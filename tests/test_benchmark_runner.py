@@ -2,6 +2,7 @@
 real local cluster, and the report on synthetic logs with known means."""
 
 import fcntl
+import glob
 import json
 import os
 import shutil
@@ -127,6 +128,12 @@ def test_a_killed_runner_takes_its_runs_with_it(tmp_path, hopper_demo):
     while time.time() < deadline and runner.run_state(run, str(tmp_path))[0] != "interrupted":
         time.sleep(0.2)
     folder = runner.run_state(run, str(tmp_path))[1]
+    # A second runner of the same grid meanwhile leaves the run to the first (it failed it on the folder lock, or
+    # started a run not yet begun afresh in a second folder).
+    second = run_runner(grid, tmp_path, "--no-report")
+    assert second.returncode == 0 and "Hopper-v5__fa-opd__seed1: skipped: another runner is running it" in \
+        second.stdout, second.stdout + second.stderr
+    assert len(glob.glob(os.path.join(tmp_path, run.run_glob))) == 1
     proc.kill()  # the runner only, not its process group
     proc.wait()
     with open(os.path.join(folder, "run.lock")) as lock:  # the run holds it while it lives
