@@ -557,7 +557,7 @@ def discriminator_loss(model, x_expert, x_agent):
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -601,7 +601,8 @@ def check_ppo_flags(args):
                               "hidden_size num_threads",
                        "≥ 0": "eval_every ent_coef vf_coef",
                        "> 0": "adam_eps clip_coef max_grad_norm target_kl",
-                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until",
+                       "finite": "init_logstd"})
     check_batch(args)
 # <<< shared: check-ppo-flags
 
@@ -611,7 +612,7 @@ def check_args(args):
     check_flags(args, {"≥ 1": "diffusion_steps disc_hidden_size disc_depth time_embed_dim disc_batch_size "
                               "reward_update_freq num_samples disc_epochs",
                        "≥ 0": "logit_clip reward_clip",
-                       "> 0": "disc_lr beta_start beta_end"})
+                       "> 0": "disc_lr beta_start beta_end", "finite": "reward_offset"})
 
 
 if __name__ == "__main__":

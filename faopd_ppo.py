@@ -704,7 +704,7 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -748,7 +748,8 @@ def check_ppo_flags(args):
                               "hidden_size num_threads",
                        "≥ 0": "eval_every ent_coef vf_coef",
                        "> 0": "adam_eps clip_coef max_grad_norm target_kl",
-                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until",
+                       "finite": "init_logstd"})
     check_batch(args)
 # <<< shared: check-ppo-flags
 
@@ -758,8 +759,8 @@ def check_teacher_flags(args):
     """The FA-OPD teacher's flags (see check_flags)."""
     check_flags(args, {"≥ 1": "discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
                               "reward_update_freq num_samples train_num_samples chunk_size disc_updates",
-                       "≥ 0": "expert_loss_rate logit_clip reward_clip",
-                       "> 0": "disc_lr temperature noise_scale"})
+                       "≥ 0": "agent_loss_rate expert_loss_rate logit_clip reward_clip",
+                       "> 0": "disc_lr temperature noise_scale", "finite": "reward_offset"})
 # <<< shared: check-teacher-flags
 
 

@@ -782,7 +782,7 @@ def load_model(path, args):
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -812,8 +812,8 @@ def check_teacher_flags(args):
     """The FA-OPD teacher's flags (see check_flags)."""
     check_flags(args, {"≥ 1": "discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
                               "reward_update_freq num_samples train_num_samples chunk_size disc_updates",
-                       "≥ 0": "expert_loss_rate logit_clip reward_clip",
-                       "> 0": "disc_lr temperature noise_scale"})
+                       "≥ 0": "agent_loss_rate expert_loss_rate logit_clip reward_clip",
+                       "> 0": "disc_lr temperature noise_scale", "finite": "reward_offset"})
 # <<< shared: check-teacher-flags
 
 

@@ -574,7 +574,7 @@ def reward_logit(disc, agent, s, a, s_next, term, args):
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -618,7 +618,8 @@ def check_ppo_flags(args):
                               "hidden_size num_threads",
                        "≥ 0": "eval_every ent_coef vf_coef",
                        "> 0": "adam_eps clip_coef max_grad_norm target_kl",
-                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until",
+                       "finite": "init_logstd"})
     check_batch(args)
 # <<< shared: check-ppo-flags
 
@@ -628,7 +629,7 @@ def check_args(args):
     check_flags(args, {"≥ 1": "disc_hidden_size disc_batch_size reward_update_freq vail_z_dim disc_epochs",
                        "≥ 0": "vail_info_constraint vail_beta_lr vail_beta_init gp_lambda logit_clip "
                               "reward_clip",
-                       "> 0": "disc_lr"})
+                       "> 0": "disc_lr", "finite": "reward_offset"})
 
 
 if __name__ == "__main__":

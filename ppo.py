@@ -391,7 +391,7 @@ def load_model(path, args):
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -435,7 +435,8 @@ def check_ppo_flags(args):
                               "hidden_size num_threads",
                        "≥ 0": "eval_every ent_coef vf_coef",
                        "> 0": "adam_eps clip_coef max_grad_norm target_kl",
-                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until"})
+                       "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until",
+                       "finite": "init_logstd"})
     check_batch(args)
 # <<< shared: check-ppo-flags
 

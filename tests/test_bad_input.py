@@ -19,6 +19,8 @@ FAOPD_CASES = [
     (["--gamma", "1.5"], "error: --gamma is 1.5; it must be in (0, 1]"),
     (["--num-samples", "0"], "error: --num-samples is 0; it must be ≥ 1"),
     (["--disc-updates", "0"], "error: --disc-updates is 0; it must be ≥ 1"),  # an untrained teacher (was a NameError)
+    (["--reward-offset", "inf"], "error: --reward-offset is inf; it must be finite"),  # was a NaN loss after the setup
+    (["--agent-loss-rate", "-1"], "error: --agent-loss-rate is -1.0; it must be ≥ 0"),  # was taken
     (["--seed", "-1"], "error: --seed is -1; it must be in [0, 2**31)"),  # gymnasium's ValueError, after the setup
     (["--num-minibatches", "5000"], "error: --num-minibatches 5000 exceeds the batch"),
     (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
@@ -50,6 +52,7 @@ OTHER_CASES = {
                   (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
                (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1"),
+               (["--init-logstd", "nan"], "error: --init-logstd is nan; it must be finite"),  # was torch's traceback
                (["--exp-name", "a/b"], "error: --exp-name 'a/b' cannot name a run folder"),  # was runs/…__a/b__1__…
                (["--exp-name", ""], "error: --exp-name '' cannot name a run folder"),
                (["--num-envs", "1", "--num-steps", "4", "--num-minibatches", "4"],  # its advantages' std: NaN
