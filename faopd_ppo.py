@@ -275,7 +275,10 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
                  "these scripts need continuous (Box) actions")
     creator = envs.envs[0].spec.entry_point  # the kwargs' types, from its defaults: "yes" would be taken as True
     creator = gym.envs.registration.load_env_creator(creator) if isinstance(creator, str) else creator
-    defaults = {key: p.default for key, p in inspect.signature(creator).parameters.items()}
+    try:
+        defaults = {key: p.default for key, p in inspect.signature(creator).parameters.items()}
+    except (TypeError, ValueError):  # a creator Python cannot inspect: nothing to check the kwargs against
+        defaults = {}
     for key, value in env_kwargs.items():
         default = defaults.get(key)
         if isinstance(default, bool):

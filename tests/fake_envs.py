@@ -3,6 +3,7 @@ PYTHONPATH: NanAfter-v0, whose simulator blows up (observations turn NaN after `
 ZeroReward-v0, whose true reward is always 0 (so that any value the critic learns came from the learned reward);
 InstantSuccess-v0, whose every episode succeeds at its first step (and ends there); TransientSuccess-v0, which
 reports success at its third step only and runs on (as gymnasium-robotics' own ids report is_success);
+Uninspectable-v0, a ZeroReward whose constructor `inspect.signature` cannot read;
 ContextualBandit-v0, one step per episode: a context c ~ U[−1, 1]², reward −‖a − c/2‖² (a policy head that learns
 reaches ≈ 0 from the untrained ≈ −0.17)."""
 
@@ -59,8 +60,15 @@ class TransientSuccess(ZeroReward):
         return self.np_random.normal(size=3), 0.0, False, False, {"success": self.t == 3}
 
 
+class Uninspectable(ZeroReward):
+    __signature__ = "none"  # inspect.signature raises on it, as on some compiled creators: kwargs go unchecked
+
+    def __init__(self, scale=1.0):
+        self.scale = scale
+
+
 for _id, _entry in (("ZeroReward-v0", ZeroReward), ("InstantSuccess-v0", InstantSuccess),
-                    ("TransientSuccess-v0", TransientSuccess)):
+                    ("TransientSuccess-v0", TransientSuccess), ("Uninspectable-v0", Uninspectable)):
     if _id not in gym.registry:
         gym.register(_id, entry_point=_entry, max_episode_steps=50)
 

@@ -124,3 +124,10 @@ def test_a_run_folder_that_cannot_be_made_is_one_line(tmp_path):
     proc = run_script("ppo.py", "--total-timesteps", "8", cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
     assert last_line(proc.stderr).startswith("error: cannot write the run folder runs/Hopper-v5__ppo__1__")
+
+
+def test_kwargs_of_an_env_whose_constructor_cannot_be_inspected_are_passed_unchecked(tmp_path, fake_env_demos):
+    proc = run_script("ppo.py", "--env-id", "fake_envs:Uninspectable-v0", "--env-kwargs", '{"scale": 2}',
+                      "--num-envs", "2", "--num-steps", "8", "--num-minibatches", "2", "--total-timesteps", "16",
+                      "--eval-episodes", "1", cwd=tmp_path)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
