@@ -160,7 +160,7 @@ class Args:
     """learning rate of the teacher (paper: 1e-4; reference: 1e-3 goal tasks, 1e-4 locomotion; README)"""
     disc_batch_size: int = 256
     """teacher minibatch (expert and agent pairs each; reference: 128)"""
-    disc_updates: int = 150
+    disc_updates: int = 30
     """teacher minibatch steps per teacher update, a fixed count so that its cost does not grow with the dataset
     (passes over min(expert, agent) pairs, reshuffled after each; reference: one pass; README 'Deviations')"""
     reward_update_freq: int = 1

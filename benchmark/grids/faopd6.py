@@ -19,7 +19,12 @@ TASKS = {
     "faopd_envs:AntGoal-v0": dict(GOAL, steps=499_712),
 }
 ALGORITHMS = {
+    # seeds 1-2 on Hopper, Walker2d, Maze2d and Hand-rotate are pilots_teacher's `fa-opd-du30` runs, copied: the same
+    # command (the default is --disc-updates 30 since then), the exp-name in their final.json aside
     "fa-opd": "faopd_ppo.py",
+    # the earlier default, 150 teacher steps per update (README "Teacher strength"): made as `fa-opd` when 150 was
+    # the default (their final.json says so), kept for the comparison
+    "fa-opd-du150": "faopd_ppo.py --disc-updates 150",
     # the earlier default, the AD term summed over the action dimensions (README "FA-OPD on the six tasks"): its
     # finished runs are kept; its goal-task seed-2 runs were never made (exclude it: --only 'fa-opd__|fp__|dp__')
     "fa-opd-adsum": {"command": "faopd_ppo.py --ad-reduction sum", "seeds": [1, 2]},
