@@ -249,8 +249,9 @@ def check_flags(args, rules):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
     if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
         sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
-    if not getattr(args, "exp_name", "x").strip() or "/" in getattr(args, "exp_name", ""):  # a run folder's name
-        sys.exit(f"error: --exp-name {args.exp_name!r} cannot name a run folder; pass a name without '/'")
+    exp_name = getattr(args, "exp_name", "x")  # a run folder's name
+    if not exp_name.strip() or "/" in exp_name:
+        sys.exit(f"error: --exp-name {exp_name!r} cannot name a run folder; pass a name without '/'")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:

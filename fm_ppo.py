@@ -798,8 +798,9 @@ def check_flags(args, rules):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
     if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
         sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
-    if not getattr(args, "exp_name", "x").strip() or "/" in getattr(args, "exp_name", ""):  # a run folder's name
-        sys.exit(f"error: --exp-name {args.exp_name!r} cannot name a run folder; pass a name without '/'")
+    exp_name = getattr(args, "exp_name", "x")  # a run folder's name
+    if not exp_name.strip() or "/" in exp_name:
+        sys.exit(f"error: --exp-name {exp_name!r} cannot name a run folder; pass a name without '/'")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:
@@ -1025,7 +1026,8 @@ if __name__ == "__main__":
             eval_rows = len(f.readlines()) - 1  # a resumed run drops rows written after this checkpoint
         state = {"script": os.path.basename(__file__), "run_name": run_name, "global_step": global_step,
                  "iteration": iteration, "agent": agent.state_dict(), "optimizer": optimizer.state_dict(),
-                 "args": vars(args), "eval_rows": eval_rows, "finished": finished, "wall_s": previous_wall_s + time.time() - start_time,
+                 "args": vars(args), "eval_rows": eval_rows, "finished": finished,
+                 "wall_s": previous_wall_s + time.time() - start_time,
                  "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
                          "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else []}}
         state.update(extra_checkpoint_state())
