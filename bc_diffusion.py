@@ -66,7 +66,8 @@ class Args:
     # <<< shared: args-plumbing
     # >>> shared: args-demos
     demo_path: Optional[str] = None
-    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
+    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz in this
+    script's folder"""
     # <<< shared: args-demos
     # >>> shared: args-cuda
     cuda: bool = False
@@ -156,9 +157,10 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 # <<< shared: make-env
 
 # >>> shared: demonstrations
-def load_demonstrations(path, envs, args):
+def load_demonstrations(path, envs, args, resume_state=None):
     """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
-    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    error if unusable: unreadable, the wrong shapes, another env's, actions outside this env's bounds, or (on
+    --resume) not the data the run was trained on. metadata['sha256']: the digest of its pairs."""
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
@@ -182,7 +184,16 @@ def load_demonstrations(path, envs, args):
         sys.exit(f"error: demonstrations {path!r} have obs/action dims {obs.shape[1]}/{act.shape[1]} but the env "
                  f"has {obs_dim}/{act_dim}; pass the demo file made for this --env-id (metadata says "
                  f"{metadata.get('env_id', 'unknown')})")
-    if not (np.isfinite(obs).all() and np.isfinite(act).all()):
+    if not isinstance(metadata, dict):
+        sys.exit(f"error: demonstration file {path!r} has metadata that is not a JSON object; re-create it with "
+                 "collect_experts.py")
+    for key, shape in (("next_observations", obs.shape), ("terminations", (len(obs),)),
+                       ("truncations", (len(obs),)), ("episode_starts", (len(obs),))):
+        if key in demo and (demo[key].shape != shape or not (np.issubdtype(demo[key].dtype, np.number)
+                                                             or demo[key].dtype == bool)):
+            sys.exit(f"error: demonstration file {path!r} has {key} of {demo[key].dtype} {demo[key].shape}, "
+                     f"expected numbers of shape {shape}; re-create it with collect_experts.py")
+    if not all(np.isfinite(demo[k]).all() for k in ("observations", "actions", "next_observations") if k in demo):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
     if metadata.get("env_id", args.env_id) != args.env_id:
         sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
@@ -191,6 +202,10 @@ def load_demonstrations(path, envs, args):
     if (act < low - 1e-5).any() or (act > high + 1e-5).any():
         sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
                  f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
+    metadata["sha256"] = state_digest({"observations": obs, "actions": act}).hexdigest()
+    if resume_state and resume_state.get("demo_sha256", metadata["sha256"]) != metadata["sha256"]:
+        sys.exit(f"error: {path!r} is not the data the run of --resume was trained on (its pairs differ); pass that "
+                 "file with --demo-path, or start a new run")
     return demo, metadata
 # <<< shared: demonstrations
 
@@ -300,7 +315,8 @@ def load_checkpoint(path, args):
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "in (0, 1)": lambda v: 0 < v < 1,
+              "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -309,7 +325,9 @@ def check_flags(args, rules):
     for need, names in rules.items():
         for name in names.split():
             value = getattr(args, name)
-            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+            if isinstance(value, int) and abs(value) >= 2**31:  # past what numpy, torch and gymnasium take
+                sys.exit(f"error: --{name.replace('_', '-')} is {value}; it must be below 2**31")
+            if value is not None and not (np.isfinite(float(value)) and FLAG_TESTS[need](value)):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
     if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
         sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
@@ -323,13 +341,15 @@ def check_flags(args, rules):
     if not isinstance(env_kwargs, dict):
         sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
                  "'{\"init_noise_ratio\": 1.5}'")
+    if "render_mode" in env_kwargs:
+        sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
 # <<< shared: check-flags
 
 
 def check_args(args):
     check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth time_embed_dim num_diffusion_steps "
                               "eval_episodes num_threads",
-                       "≥ 0": "eval_every num_inference_steps clip_sample", "> 0": "learning_rate"})
+                       "≥ 0": "eval_every num_inference_steps clip_sample", "in (0, 1]": "learning_rate"})
     if args.num_inference_steps > args.num_diffusion_steps:  # there are only T steps to take
         sys.exit(f"error: --num-inference-steps {args.num_inference_steps} exceeds --num-diffusion-steps "
                  f"{args.num_diffusion_steps}; use at most that (0 or T: ancestral DDPM)")
@@ -420,7 +440,8 @@ class DiffusionPolicy(nn.Module):
 
 def save_model(path, agent, args):
     torch.save({"policy": agent.state_dict(), "obs_dim": agent.obs_mean.shape[0], "act_dim": agent.act_dim,
-                "args": vars(args)}, path)
+                "args": vars(args)}, path + ".tmp")
+    os.replace(path + ".tmp", path)  # atomic: a kill never leaves half a model
 
 
 def load_model(path, args):
@@ -456,8 +477,8 @@ if __name__ == "__main__":
     envs = make_vector_env(args, 1, run_name)  # for its spaces only: behaviour cloning never steps it
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
-    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
-    demo, demo_meta = load_demonstrations(demo_path, envs, args)
+    demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos", f"{safe_env}.npz")
+    demo, demo_meta = load_demonstrations(demo_path, envs, args, resume_state)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')})")
@@ -481,6 +502,11 @@ if __name__ == "__main__":
             print(f"{run_dir} is finished (final.json); nothing to do (a larger --total-timesteps or "
                   "--num-gradient-steps extends it)")
             sys.exit(0)
+        budget = (args.num_gradient_steps if hasattr(args, "num_gradient_steps")
+                  else args.num_iterations * args.batch_size)
+        if resume_state["global_step"] > budget:
+            sys.exit(f"error: --resume {args.resume!r} is at step {resume_state['global_step']:,}, past the budget "
+                     f"given ({budget:,}); pass a larger --total-timesteps (or --num-gradient-steps), or none")
     else:
         run_dir = os.path.join("runs", run_name)
     try:
@@ -504,9 +530,14 @@ if __name__ == "__main__":
                     "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
                     "sampled_length_mean": None, "episodes": None}
     previous_wall_s = resume_state["wall_s"] if resume_state else 0.0  # wall-clock before this process
-    if resume_state and os.path.exists(eval_csv):  # a row written after the checkpoint is redone, not repeated
-        with open(eval_csv) as f:
-            kept = f.readlines()[:1 + resume_state["eval_rows"]]
+    if resume_state:  # a row written after the checkpoint is redone, not repeated
+        kept = []
+        if os.path.exists(eval_csv):
+            with open(eval_csv) as f:
+                kept = f.readlines()[:1 + resume_state["eval_rows"]]
+        if len(kept) < 1 + resume_state["eval_rows"]:
+            sys.exit(f"error: {eval_csv} holds fewer rows than the checkpoint counts ({resume_state['eval_rows']}); "
+                     "put the run's own eval.csv back beside its checkpoint.pt, or start the run afresh")
         with open(eval_csv, "w") as f:
             f.writelines(kept)
     else:
@@ -551,7 +582,7 @@ if __name__ == "__main__":
         print(f"resumed {run_name} at gradient step {global_step}")
 
     def extra_checkpoint_state():
-        return {}
+        return {"demo_sha256": demo_meta["sha256"]}
     start_time, steps_at_start = time.time(), global_step
     # <<< shared: bc-init
 
@@ -614,6 +645,10 @@ if __name__ == "__main__":
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
+        if args.eval_every and global_step % args.eval_every == 0 and global_step < args.num_gradient_steps:
+            ev = evaluate_and_log(agent.act, global_step)  # before this step's checkpoint, which counts its row
+            print(f"gradient step {global_step}: eval return {ev['return_mean']:.1f} ± "
+                  f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}", flush=True)
         if global_step % 1000 == 0:
             writer.add_scalar("losses/bc_loss", loss.item(), global_step)
             writer.add_scalar("charts/gradient_steps_per_second",
@@ -623,12 +658,12 @@ if __name__ == "__main__":
                 rate = (global_step - steps_at_start) / (time.time() - start_time)
                 print(f"gradient step {global_step:,} of {args.num_gradient_steps:,}, loss {loss.item():.4f}, "
                       f"≈ {(args.num_gradient_steps - global_step) / rate / 60:.1f} min left", flush=True)
-        if args.eval_every and global_step % args.eval_every == 0 and global_step < args.num_gradient_steps:
-            ev = evaluate_and_log(agent.act, global_step)
-            print(f"gradient step {global_step}: eval return {ev['return_mean']:.1f} ± "
-                  f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}", flush=True)
 
     ev = evaluate_and_log(agent.act, global_step, video=run_name if args.capture_video else None)
+    if args.save_model:  # before final.json: a run killed in between redoes its last evaluation and the model
+        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
+        save_model(model_path, agent, args)
+        print(f"model saved to {model_path}")
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": 0,
              "gradient_steps": global_step, **ev, "wall_s": previous_wall_s + time.time() - start_time}
     with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
@@ -637,10 +672,6 @@ if __name__ == "__main__":
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± "
           f"{ev['return_std']:.1f}, success {ev['success_rate']:.2f}")
     save_checkpoint(global_step, finished=True)
-    if args.save_model:
-        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
-        save_model(model_path, agent, args)
-        print(f"model saved to {model_path}")
     envs.close()
     writer.close()
     # <<< shared: bc-train

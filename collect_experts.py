@@ -236,7 +236,8 @@ def load_model(path, args):
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "in (0, 1)": lambda v: 0 < v < 1,
+              "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -245,7 +246,9 @@ def check_flags(args, rules):
     for need, names in rules.items():
         for name in names.split():
             value = getattr(args, name)
-            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+            if isinstance(value, int) and abs(value) >= 2**31:  # past what numpy, torch and gymnasium take
+                sys.exit(f"error: --{name.replace('_', '-')} is {value}; it must be below 2**31")
+            if value is not None and not (np.isfinite(float(value)) and FLAG_TESTS[need](value)):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
     if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
         sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
@@ -259,6 +262,8 @@ def check_flags(args, rules):
     if not isinstance(env_kwargs, dict):
         sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
                  "'{\"init_noise_ratio\": 1.5}'")
+    if "render_mode" in env_kwargs:
+        sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
 # <<< shared: check-flags
 
 
@@ -298,7 +303,7 @@ def demo_sizes(args):
     for size in [size.strip() for size in args.demo_sizes.split(",") if size.strip()]:
         by_transitions = size.endswith("transitions")
         count = size[:-len("transitions")] if by_transitions else size
-        if not (count.isdigit() and int(count) >= 1):
+        if not (count.isascii() and count.isdigit() and int(count) >= 1):
             sys.exit(f"error: --demo-sizes {args.demo_sizes!r} holds {size!r}; each size counts trajectories (`5`) "
                      "or transitions (`2500transitions`), at least 1")
         sizes.append((size, int(count), by_transitions))
@@ -314,6 +319,14 @@ def check_args(args):
                  f"not {args.env_id}; pass --expert (a ppo.py model) for other tasks")
     if not args.demo_name and args.default_demo not in [name for name, _, _ in demo_sizes(args)] + ["pool"]:
         sys.exit(f"error: --default-demo {args.default_demo!r} is none of --demo-sizes {args.demo_sizes!r} or pool")
+    for name, count, by_transitions in demo_sizes(args):
+        if not by_transitions and count > args.num_demo_episodes:
+            sys.exit(f"error: --demo-sizes holds {name} trajectories, more than --num-demo-episodes "
+                     f"{args.num_demo_episodes} collects; collect at least that many")
+    if args.demo_name is not None and (not args.demo_name.strip() or "/" in args.demo_name):
+        sys.exit(f"error: --demo-name {args.demo_name!r} cannot be part of a file name; pass a name without '/'")
+    if args.planner and args.expert:
+        sys.exit("error: --planner and --expert both name the expert; pass one of them")
     if args.demo_closest_return is not None and not np.isfinite(args.demo_closest_return):
         sys.exit(f"error: --demo-closest-return is {args.demo_closest_return}; pass a finite return")
     try:  # before the rollouts, so that a folder that cannot be written loses no work
@@ -331,6 +344,11 @@ def check_args(args):
         if not isinstance(demo_env_kwargs, dict):
             sys.exit(f"error: --demo-env-kwargs {args.demo_env_kwargs!r} is not a JSON object; pass e.g. "
                      "'{\"coverage\": 0.25}'")
+    for flag, kwargs in (("--env-kwargs", args.env_kwargs), ("--demo-env-kwargs", args.demo_env_kwargs)):
+        try:  # unknown keywords, or values the env refuses, before any rollout
+            gym.make(args.env_id, **json.loads(kwargs or "{}")).close()
+        except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, TypeError, ValueError) as e:
+            sys.exit(f"error: cannot make {args.env_id} with {flag} {kwargs}: {e}; check the id and the keywords")
 
 
 def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=None, make_act=None,

@@ -68,7 +68,8 @@ class Args:
     # <<< shared: args-plumbing
     # >>> shared: args-demos
     demo_path: Optional[str] = None
-    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz"""
+    """expert demonstration file (.npz, README 'Demonstration file format'); default: demos/{env}.npz in this
+    script's folder"""
     # <<< shared: args-demos
 
     # >>> shared: args-online
@@ -174,12 +175,12 @@ class Args:
     """clip |reward| to this value after offset/normalisation (0: no clip)"""
 
     # >>> shared: args-derived
-    batch_size: int = 0
-    """the batch size (computed in runtime)"""
-    minibatch_size: int = 0
-    """the mini-batch size (computed in runtime)"""
-    num_iterations: int = 0
-    """the number of iterations (computed in runtime)"""
+    batch_size: tyro.conf.Suppress[int] = 0
+    """the batch size (computed in runtime; not a flag)"""
+    minibatch_size: tyro.conf.Suppress[int] = 0
+    """the mini-batch size (computed in runtime; not a flag)"""
+    num_iterations: tyro.conf.Suppress[int] = 0
+    """the number of iterations (computed in runtime; not a flag)"""
     # <<< shared: args-derived
 
 
@@ -240,9 +241,10 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
 
 
 # >>> shared: demonstrations
-def load_demonstrations(path, envs, args):
+def load_demonstrations(path, envs, args, resume_state=None):
     """Load an expert .npz (README 'Demonstration file format') for the env of `envs`; exit with a one-line
-    error if unusable: unreadable, the wrong shapes, another env's, or actions outside this env's bounds."""
+    error if unusable: unreadable, the wrong shapes, another env's, actions outside this env's bounds, or (on
+    --resume) not the data the run was trained on. metadata['sha256']: the digest of its pairs."""
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
@@ -266,7 +268,16 @@ def load_demonstrations(path, envs, args):
         sys.exit(f"error: demonstrations {path!r} have obs/action dims {obs.shape[1]}/{act.shape[1]} but the env "
                  f"has {obs_dim}/{act_dim}; pass the demo file made for this --env-id (metadata says "
                  f"{metadata.get('env_id', 'unknown')})")
-    if not (np.isfinite(obs).all() and np.isfinite(act).all()):
+    if not isinstance(metadata, dict):
+        sys.exit(f"error: demonstration file {path!r} has metadata that is not a JSON object; re-create it with "
+                 "collect_experts.py")
+    for key, shape in (("next_observations", obs.shape), ("terminations", (len(obs),)),
+                       ("truncations", (len(obs),)), ("episode_starts", (len(obs),))):
+        if key in demo and (demo[key].shape != shape or not (np.issubdtype(demo[key].dtype, np.number)
+                                                             or demo[key].dtype == bool)):
+            sys.exit(f"error: demonstration file {path!r} has {key} of {demo[key].dtype} {demo[key].shape}, "
+                     f"expected numbers of shape {shape}; re-create it with collect_experts.py")
+    if not all(np.isfinite(demo[k]).all() for k in ("observations", "actions", "next_observations") if k in demo):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
     if metadata.get("env_id", args.env_id) != args.env_id:
         sys.exit(f"error: demonstrations {path!r} were made on {metadata['env_id']}, not on --env-id {args.env_id}; "
@@ -275,6 +286,10 @@ def load_demonstrations(path, envs, args):
     if (act < low - 1e-5).any() or (act > high + 1e-5).any():
         sys.exit(f"error: demonstrations {path!r} hold actions in [{act.min():.3g}, {act.max():.3g}], outside "
                  f"{args.env_id}'s bounds [{low.min():.3g}, {high.max():.3g}]; were they made for this env?")
+    metadata["sha256"] = state_digest({"observations": obs, "actions": act}).hexdigest()
+    if resume_state and resume_state.get("demo_sha256", metadata["sha256"]) != metadata["sha256"]:
+        sys.exit(f"error: {path!r} is not the data the run of --resume was trained on (its pairs differ); pass that "
+                 "file with --demo-path, or start a new run")
     return demo, metadata
 # <<< shared: demonstrations
 
@@ -577,7 +592,8 @@ def reward_logit(disc, agent, s, a, s_next, term, args):
 
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
-              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "finite": lambda v: True}
+              "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "in (0, 1)": lambda v: 0 < v < 1,
+              "finite": lambda v: True}
 
 
 def check_flags(args, rules):
@@ -586,7 +602,9 @@ def check_flags(args, rules):
     for need, names in rules.items():
         for name in names.split():
             value = getattr(args, name)
-            if value is not None and not (np.isfinite(value) and FLAG_TESTS[need](value)):
+            if isinstance(value, int) and abs(value) >= 2**31:  # past what numpy, torch and gymnasium take
+                sys.exit(f"error: --{name.replace('_', '-')} is {value}; it must be below 2**31")
+            if value is not None and not (np.isfinite(float(value)) and FLAG_TESTS[need](value)):
                 sys.exit(f"error: --{name.replace('_', '-')} is {value!r}; it must be {need}")
     if not 0 <= args.seed < 2**31:  # gymnasium's and numpy's seeds are unsigned 32-bit; envs get seed + index
         sys.exit(f"error: --seed is {args.seed}; it must be in [0, 2**31)")
@@ -600,6 +618,8 @@ def check_flags(args, rules):
     if not isinstance(env_kwargs, dict):
         sys.exit(f"error: --env-kwargs {args.env_kwargs!r} is not a JSON object; pass e.g. "
                  "'{\"init_noise_ratio\": 1.5}'")
+    if "render_mode" in env_kwargs:
+        sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
 # <<< shared: check-flags
 
 
@@ -609,6 +629,9 @@ def check_batch(args):
     if args.num_minibatches > args.num_envs * args.num_steps:
         sys.exit(f"error: --num-minibatches {args.num_minibatches} exceeds the batch (--num-envs × --num-steps = "
                  f"{args.num_envs * args.num_steps}); use at most that many")
+    if args.num_envs * args.num_steps % args.num_minibatches:  # else a last, smaller minibatch (of 1: std NaN)
+        sys.exit(f"error: --num-minibatches {args.num_minibatches} does not divide the batch (--num-envs × "
+                 f"--num-steps = {args.num_envs * args.num_steps}); pick a divisor of it")
     if args.norm_adv and args.num_envs * args.num_steps // args.num_minibatches < 2:
         sys.exit(f"error: --num-minibatches {args.num_minibatches} leaves one transition per minibatch, whose "
                  "advantage cannot be normalised; use fewer minibatches (or --no-norm-adv)")
@@ -644,6 +667,9 @@ if __name__ == "__main__":
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    if args.num_iterations * args.batch_size != args.total_timesteps:
+        print(f"note: --total-timesteps {args.total_timesteps:,} is not a multiple of the batch (--num-envs × "
+              f"--num-steps = {args.batch_size:,}); the run takes {args.num_iterations * args.batch_size:,} steps")
     random.seed(args.seed)
     np.random.seed(args.seed)
     torch.manual_seed(args.seed)
@@ -667,8 +693,8 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
-    demo_path = args.demo_path or os.path.join("demos", f"{safe_env}.npz")
-    demo, demo_meta = load_demonstrations(demo_path, envs, args)
+    demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos", f"{safe_env}.npz")
+    demo, demo_meta = load_demonstrations(demo_path, envs, args, resume_state)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)
     if args.variant == "airl" and not {"next_observations", "terminations"} <= set(demo):
@@ -709,6 +735,11 @@ if __name__ == "__main__":
             print(f"{run_dir} is finished (final.json); nothing to do (a larger --total-timesteps or "
                   "--num-gradient-steps extends it)")
             sys.exit(0)
+        budget = (args.num_gradient_steps if hasattr(args, "num_gradient_steps")
+                  else args.num_iterations * args.batch_size)
+        if resume_state["global_step"] > budget:
+            sys.exit(f"error: --resume {args.resume!r} is at step {resume_state['global_step']:,}, past the budget "
+                     f"given ({budget:,}); pass a larger --total-timesteps (or --num-gradient-steps), or none")
     else:
         run_dir = os.path.join("runs", run_name)
     try:
@@ -732,9 +763,14 @@ if __name__ == "__main__":
                     "sampled_return_std": None, "sampled_success_rate": "eval/sampled_success_rate",
                     "sampled_length_mean": None, "episodes": None}
     previous_wall_s = resume_state["wall_s"] if resume_state else 0.0  # wall-clock before this process
-    if resume_state and os.path.exists(eval_csv):  # a row written after the checkpoint is redone, not repeated
-        with open(eval_csv) as f:
-            kept = f.readlines()[:1 + resume_state["eval_rows"]]
+    if resume_state:  # a row written after the checkpoint is redone, not repeated
+        kept = []
+        if os.path.exists(eval_csv):
+            with open(eval_csv) as f:
+                kept = f.readlines()[:1 + resume_state["eval_rows"]]
+        if len(kept) < 1 + resume_state["eval_rows"]:
+            sys.exit(f"error: {eval_csv} holds fewer rows than the checkpoint counts ({resume_state['eval_rows']}); "
+                     "put the run's own eval.csv back beside its checkpoint.pt, or start the run afresh")
         with open(eval_csv, "w") as f:
             f.writelines(kept)
     else:
@@ -802,7 +838,8 @@ if __name__ == "__main__":
 
     def extra_checkpoint_state():
         return {"disc": disc.state_dict(), "disc_optimizer": disc_optimizer.state_dict(),
-                "return_rms": return_rms.state_dict(), "vail_beta": vail_beta, "best_eval_score": best_eval_score, "sps": sps}
+                "return_rms": return_rms.state_dict(), "vail_beta": vail_beta, "best_eval_score": best_eval_score,
+                "sps": sps, "demo_sha256": demo_meta["sha256"]}
 
     # >>> shared: checkpointing
     def save_checkpoint(iteration, finished=False):
@@ -851,7 +888,11 @@ if __name__ == "__main__":
     best_eval_score = resume_state["best_eval_score"] if resume_state else -np.inf
     best_path = os.path.join(run_dir, "best.cleanrl_model")
     if resume_state and os.path.exists(best_path):  # a best saved after the checkpoint: only a better one replaces it
-        best_eval_score = max(best_eval_score, torch.load(best_path, weights_only=False).get("score", -np.inf))
+        try:
+            best_eval_score = max(best_eval_score, torch.load(best_path, weights_only=False).get("score", -np.inf))
+        except Exception as e:  # unreadable (not ours, or damaged): the next evaluation writes a good one
+            best_eval_score = -np.inf
+            print(f"note: {best_path} is unreadable ({type(e).__name__}); the next evaluation replaces it")
     # <<< shared: ppo-start
     # >>> shared: start-or-resume
     if resume_state:  # the random streams go on where the checkpoint left them
@@ -1080,19 +1121,19 @@ if __name__ == "__main__":
 
     ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
                           act_sampled=lambda o: agent.act(o, True))
+    if args.save_model:  # before final.json: a run killed in between redoes its last evaluation and the model
+        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
+        save_model(model_path, agent, args)
+        print(f"model saved to {model_path}")
     final = {"env_id": args.env_id, "exp_name": args.exp_name, "seed": args.seed, "global_step": global_step,
              **ev, "sps": sps, "wall_s": previous_wall_s + time.time() - start_time}
     with open(os.path.join(run_dir, "final.json.tmp"), "w") as f:
         json.dump(final, f, indent=1)
     os.replace(os.path.join(run_dir, "final.json.tmp"), os.path.join(run_dir, "final.json"))  # a run is finished, or not
-    save_checkpoint(args.num_iterations, finished=True)  # now counting the final row: a longer --total-timesteps extends the run
+    save_checkpoint(args.num_iterations, finished=True)  # counts the final row: a longer --total-timesteps extends it
     print(f"final eval over {ev['episodes']} episodes: return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, "
           f"success {ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
           f"{ev['sampled_success_rate']:.2f}), SPS {sps}")
-    if args.save_model:
-        model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
-        save_model(model_path, agent, args)
-        print(f"model saved to {model_path}")
     envs.close()
     writer.close()
     # <<< shared: iteration-end

@@ -42,7 +42,11 @@ def load_grid(name_or_path):
         raise SystemExit(f"error: no grid {name_or_path!r}; use one of {', '.join(known)} or a path to a .py file")
     spec = importlib.util.spec_from_file_location(f"grid_{os.path.basename(path)[:-3]}", path)
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as e:  # a syntax error or a failing line in the grid file
+        line = f", line {e.lineno}" if isinstance(e, SyntaxError) else ""
+        raise SystemExit(f"error: grid {path} cannot be read ({type(e).__name__}{line}: {e}); fix that file")
     for required in ("STUDY", "ALGORITHMS", "TASKS", "SEEDS"):
         if not hasattr(module, required):
             raise SystemExit(f"error: grid {path} defines no {required} (see benchmark/grids/cpu.py)")

@@ -80,6 +80,9 @@ def read_sps(run_dir):
 
 def load_record(run_copy):
     final = json.load(open(os.path.join(run_copy, "final.json")))
+    for key in ("return_mean", "success_rate"):
+        if not isinstance(final.get(key), (int, float)):
+            raise ValueError(f"final.json's {key} is {final.get(key)!r}, not a number")
     rows = list(csv.DictReader(open(os.path.join(run_copy, "eval.csv"))))
     final["curve"] = [(int(r["global_step"]), float(r["return_mean"])) for r in rows]
     sps_path = os.path.join(run_copy, "sps.csv")
@@ -112,7 +115,7 @@ def collect(runs, workdir, out_dir):
             try:
                 record = load_record(dest)
                 record["curve_metric"] = read_curve(dest, metric_of(run.task))
-            except (ValueError, KeyError, IndexError) as e:  # a truncated or hand-edited file
+            except (ValueError, KeyError, IndexError, TypeError) as e:  # a truncated or hand-edited file
                 sys.exit(f"error: the compact logs in {dest} are unreadable ({type(e).__name__}: {e}); restore them "
                          f"(`git checkout -- '{dest}'`) or delete that folder and its run's folder in runs/ to redo it")
             record.update(run_id=run.run_id, algorithm=run.algorithm, task=run.task)

@@ -22,6 +22,9 @@ FAOPD_CASES = [
     (["--reward-offset", "inf"], "error: --reward-offset is inf; it must be finite"),  # was a NaN loss after the setup
     (["--agent-loss-rate", "-1"], "error: --agent-loss-rate is -1.0; it must be ≥ 0"),  # was taken
     (["--seed", "-1"], "error: --seed is -1; it must be in [0, 2**31)"),  # gymnasium's ValueError, after the setup
+    (["--num-envs", str(10**23)], f"error: --num-envs is {10**23}; it must be below 2**31"),  # was numpy's TypeError
+    (["--num-minibatches", "3"], "error: --num-minibatches 3 does not divide the batch"),  # a last minibatch of 1
+    (["--env-kwargs", '{"render_mode": "human"}'], "error: --env-kwargs sets render_mode"),  # pygame's, mid-run
     (["--num-minibatches", "5000"], "error: --num-minibatches 5000 exceeds the batch"),
     (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
     (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),
@@ -40,9 +43,11 @@ OTHER_CASES = {
                     (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1"),
                     (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1")],
     "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1"),
-                     (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1")],
+                     (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1"),
+                     (["--beta-end", "1.5"], "error: --beta-end is 1.5; it must be in (0, 1)")],  # was a NaN stop
     "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
-                   (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object")],
+                   (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object"),
+                   (["--learning-rate", "1e9"], "error: --learning-rate is 1000000000.0; it must be in (0, 1]")],
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1"),
                         (["--seed", "4294967296"], "error: --seed is 4294967296; it must be in [0, 2**31)"),
                         (["--num-inference-steps", "200"], "error: --num-inference-steps 200 exceeds --num-diffusion-steps 100")],
@@ -52,6 +57,7 @@ OTHER_CASES = {
                   (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
                (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1"),
+               (["--num-threads", str(2**40)], f"error: --num-threads is {2**40}; it must be below 2**31"),
                (["--init-logstd", "nan"], "error: --init-logstd is nan; it must be finite"),  # was torch's traceback
                (["--exp-name", "a/b"], "error: --exp-name 'a/b' cannot name a run folder"),  # was runs/…__a/b__1__…
                (["--exp-name", ""], "error: --exp-name '' cannot name a run folder"),
@@ -85,6 +91,56 @@ def test_demonstrations_of_another_env_or_out_of_bounds_are_refused(tmp_path, ho
         assert "were made on Other-v0, not on --env-id Hopper-v5" in message
         message = refusal(tmp_path, script, "--env-id", "Hopper-v5", "--demo-path", tmp_path / "wide.npz")
         assert "outside Hopper-v5's bounds [-1, 1]" in message
+
+
+def test_malformed_optional_arrays_or_metadata_of_demonstrations_are_refused(tmp_path, hopper_demo):
+    with np.load(hopper_demo) as data:
+        demo = {k: data[k] for k in data.files}
+    n = len(demo["observations"])
+    bad = {"metadata_list": dict(demo, metadata=np.array("[1, 2]")),
+           "short_terminations": dict(demo, terminations=np.zeros(7, dtype=bool)),
+           "2d_terminations": dict(demo, terminations=np.zeros((n, 2), dtype=bool)),
+           "text_truncations": dict(demo, truncations=np.array(["x"] * n))}
+    expected = {"metadata_list": "has metadata that is not a JSON object",
+                "short_terminations": "has terminations of bool (7,), expected numbers of shape",
+                "2d_terminations": f"has terminations of bool ({n}, 2)",
+                "text_truncations": "has truncations of <U1"}
+    for name, arrays in bad.items():
+        np.savez(tmp_path / f"{name}.npz", **arrays)
+        message = refusal(tmp_path, "gail_ppo.py", "--demo-path", tmp_path / f"{name}.npz")
+        assert message.startswith("error: demonstration file") and expected[name] in message, (name, message)
+
+
+def test_the_computed_sizes_are_not_flags(tmp_path):
+    """--batch-size, --minibatch-size and --num-iterations are computed from the others: setting one was taken
+    and then silently overwritten."""
+    for flag in ("--num-iterations", "--batch-size", "--minibatch-size"):
+        proc = run_script("ppo.py", flag, "1", cwd=tmp_path)
+        assert proc.returncode != 0 and "Traceback" not in proc.stderr and flag in proc.stderr, proc.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+COLLECT_CASES = [
+    (["--env-id", "Hopper-v5", "--demo-sizes", "²", "--default-demo", "²"], "error: --demo-sizes '²' holds '²'"),
+    (["--env-id", "Hopper-v5", "--num-demo-episodes", "3", "--demo-sizes", "10", "--default-demo", "10"],
+     "error: --demo-sizes holds 10 trajectories, more than --num-demo-episodes 3 collects"),
+    (["--env-id", "faopd_envs:Maze2d-v0", "--planner", "maze-planner", "--demo-name", "a/b"],
+     "error: --demo-name 'a/b' cannot be part of a file name"),
+    (["--env-id", "faopd_envs:Maze2d-v0", "--planner", "maze-planner", "--expert", "m.cleanrl_model"],
+     "error: --planner and --expert both name the expert"),
+    (["--env-id", "faopd_envs:Maze2d-v0", "--planner", "maze-planner", "--demo-env-kwargs", '{"nokw": 1}'],
+     "error: cannot make faopd_envs:Maze2d-v0 with --demo-env-kwargs {\"nokw\": 1}"),
+    (["--env-id", "faopd_envs:Maze2d-v0", "--planner", "maze-planner", "--env-kwargs", '{"coverage": 0}'],
+     "error: cannot make faopd_envs:Maze2d-v0 with --env-kwargs {\"coverage\": 0}: coverage is 0"),
+]
+
+
+@pytest.mark.parametrize("args,message", COLLECT_CASES, ids=[" ".join(c[0][2:]) for c in COLLECT_CASES])
+def test_collect_experts_refuses_bad_input_in_one_line(tmp_path, args, message):
+    proc = run_script("collect_experts.py", *args, "--demo-dir", tmp_path / "out", cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert last_line(proc.stderr).startswith(message), last_line(proc.stderr)
+    assert not list((tmp_path / "out").glob("*.npz"))
 
 
 def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refused(tmp_path):

@@ -62,6 +62,9 @@ def test_bad_grid_errors(tmp_path):
     (tmp_path / "bad.py").write_text("STUDY = 'x'\n")
     with pytest.raises(SystemExit, match="defines no ALGORITHMS"):
         runner.load_grid(str(tmp_path / "bad.py"))
+    (tmp_path / "broken.py").write_text("STUDY = 'x'\nALGORITHMS = {\n")  # was a SyntaxError traceback
+    with pytest.raises(SystemExit, match=r"error: grid .*broken.py cannot be read \(SyntaxError, line 2"):
+        runner.load_grid(str(tmp_path / "broken.py"))
     dup = write_grid(tmp_path / "dup.py", "d", {"a": "faopd_ppo.py"}, {"H": {}}, [1], {"": "", "x": ""})
     dup_grid = runner.load_grid(dup)
     dup_grid.ALGORITHMS["ax"] = "faopd_ppo.py"  # a + "x" and ax + "" are the same run
@@ -290,6 +293,11 @@ def test_report_on_synthetic_logs(tmp_path):
     with pytest.raises(SystemExit, match=r"error: the compact logs in .*Hopper-v5__gail__seed2 are unreadable"):
         report.write_report(grid, runs, str(tmp_path))
     assert open(out / "table.md").read() == table
+    # A score that is not a number (was numpy's TypeError in the table's mean).
+    (out / "runs" / "Hopper-v5__gail__seed2" / "final.json").write_text('{"return_mean": "abc", "success_rate": 0}')
+    with pytest.raises(SystemExit, match=r"Hopper-v5__gail__seed2 are unreadable \(ValueError: final.json's "
+                                         r"return_mean is 'abc', not a number"):
+        report.write_report(grid, runs, str(tmp_path))
 
 
 def test_readme_block_replacement(tmp_path):

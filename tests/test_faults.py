@@ -6,13 +6,14 @@ import csv
 import fcntl
 import json
 import os
+import shutil
 import signal
 import time
 
 import pytest
 import torch
 
-from conftest import FAST, ROOT, TINY, last_line, run_dirs, run_script
+from conftest import FAST, ROOT, TINY, last_line, run_dirs, run_script, write_random_demos
 
 FAST_TEACHER = FAST["faopd_ppo.py"]
 MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
@@ -119,6 +120,50 @@ def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper
     adam_steps = {int(s["step"]) for s in final_state["optimizer"]["state"].values()}
     assert adam_steps == {8 * 2 * 1}  # iterations × minibatches × epochs: the optimiser went on, not afresh
     assert torch.load(os.path.join(folder, "best.cleanrl_model"), weights_only=False)["score"] == 1e9
+
+
+def test_bc_killed_after_an_evaluation_resumes_with_every_row_and_refuses_a_damaged_eval_csv(tmp_path, hopper_demo):
+    """BC checkpoints every 1000 gradient steps: that step's evaluation comes first, so the checkpoint counts its
+    row (it did not: a kill before the next checkpoint lost the row for good). A resume whose eval.csv has fewer
+    rows than its checkpoint counts, whose budget is already past, or whose demonstration file no longer holds
+    the pairs it was trained on, is refused in one line."""
+    demo = str(tmp_path / "demo.npz")
+    shutil.copy(hopper_demo, demo)
+    args = ["--env-id", "Hopper-v5", "--demo-path", demo, "--num-gradient-steps", "6000", "--eval-every",
+            "1000", "--eval-episodes", "1", "--batch-size", "32"]
+    folder = kill_when(run_script("bc_flow.py", *args, cwd=tmp_path, background=True), tmp_path,
+                       lambda state, _: 1000 <= state["global_step"] < 5000)
+    step = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)["global_step"]
+    checkpoint, csv_path = os.path.join(folder, "checkpoint.pt"), os.path.join(folder, "eval.csv")
+    whole = open(csv_path).read()
+    assert [int(r["global_step"]) for r in eval_rows(folder)][:step // 1000] == list(range(1000, step + 1, 1000))
+
+    open(csv_path, "w").write(whole.splitlines(keepends=True)[0])  # the header alone
+    damaged = run_script("bc_flow.py", "--resume", checkpoint, cwd=tmp_path)
+    assert damaged.returncode != 0 and "Traceback" not in damaged.stderr, damaged.stderr
+    assert last_line(damaged.stderr).startswith(f"error: {csv_path} holds fewer rows than the checkpoint counts")
+    open(csv_path, "w").write(whole)
+    past = run_script("bc_flow.py", "--resume", checkpoint, "--num-gradient-steps", "500", cwd=tmp_path)
+    assert past.returncode != 0 and "Traceback" not in past.stderr, past.stderr
+    assert last_line(past.stderr).startswith(f"error: --resume {checkpoint!r} is at step {step:,}, past the budget")
+    write_random_demos(demo, "Hopper-v5", num_episodes=3, seed=1)  # the same file name, other pairs
+    other = run_script("bc_flow.py", "--resume", checkpoint, cwd=tmp_path)
+    assert other.returncode != 0 and "Traceback" not in other.stderr, other.stderr
+    assert last_line(other.stderr).startswith(f"error: {demo!r} is not the data the run of --resume was trained on")
+    shutil.copy(hopper_demo, demo)
+
+    resumed = run_script("bc_flow.py", "--resume", checkpoint, cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    assert [int(r["global_step"]) for r in eval_rows(folder)] == [1000, 2000, 3000, 4000, 5000, 6000]
+
+
+def test_the_default_demonstrations_are_found_from_any_directory(tmp_path):
+    """demos/{env}.npz beside the script, not in the working directory: a run (or a resume, or a runner's
+    --workdir) started elsewhere finds it."""
+    proc = run_script("gail_ppo.py", *TINY, *FAST["gail_ppo.py"], "--total-timesteps", "128", "--eval-every", "0",
+                      cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert f"from {os.path.join(ROOT, 'demos', 'Hopper-v5.npz')}" in proc.stdout
 
 
 def test_a_checkpoint_that_is_not_this_runs_is_refused_in_one_line(tmp_path):
