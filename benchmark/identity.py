@@ -28,7 +28,7 @@ COMMANDS = {
     "gail_ppo.py": f"{PPO} --disc-epochs 1",
     "gail_ppo.py --variant airl": f"{PPO} --disc-epochs 1",
     "drail_ppo.py": f"{PPO} --disc-epochs 1 --num-samples 1",
-    "fpo.py": f"{PPO} --reward fa-opd {TEACHER}",
+    "fpo.py": f"{PPO} --reward fa-opd --num-samples 8 --disc-updates 4",  # no action distillation: no K
     "fm_ppo.py": f"{PPO} --reward fa-opd {TEACHER}",
     "bc_flow.py": BC,
     "bc_diffusion.py": BC,
@@ -43,8 +43,9 @@ def eval_rows(root, script_and_variant, flags, demo):
         if script == "ppo.py":
             command = [a for a in command if a not in ("--demo-path", demo)]
         proc = subprocess.run(command, cwd=cwd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            return f"failed: {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else proc.returncode}"
+        if proc.returncode != 0:  # the last line that says something (tyro's errors end in a box's border)
+            said = [line for line in proc.stderr.splitlines() if any(c.isalnum() for c in line)]
+            return f"failed: {said[-1].strip(' │') if said else proc.returncode}"
         (path,) = glob.glob(os.path.join(cwd, "runs", "*", "eval.csv"))
         return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(open(path))]
 

@@ -329,3 +329,21 @@ def test_report_does_not_import_the_runner_and_dry_run_survives_a_closed_pipe(tm
     proc = subprocess.run(f"{sys.executable} benchmark/run.py {grid} --workdir {tmp_path} --dry-run | head -1",
                           shell=True, cwd=ROOT, capture_output=True, text=True)  # ≈ 200 kB: more than a pipe holds
     assert proc.stdout.startswith("grid big:") and proc.stderr == "", proc.stderr
+
+
+def test_predictability_tells_a_markov_expert_from_one_acting_on_hidden_state(tmp_path):
+    """benchmark/predictability.py: actions that are a function of the observation score R² ≈ 1 on held-out
+    trajectories; actions driven by a state the observation does not hold (here: independent noise) score ≈ 0."""
+    import predictability
+
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(2000, 4)).astype(np.float32)
+    starts = np.zeros(2000, dtype=bool)
+    starts[::50] = True  # 40 trajectories of 50 steps
+    meta = np.array(json.dumps({"expert_algo": "test"}))
+    np.savez(tmp_path / "markov.npz", observations=obs, actions=np.tanh(obs[:, :2] - 0.5 * obs[:, 2:]),
+             episode_starts=starts, metadata=meta)
+    np.savez(tmp_path / "hidden.npz", observations=obs, actions=rng.uniform(-1, 1, (2000, 2)).astype(np.float32),
+             episode_starts=starts, metadata=meta)
+    assert predictability.held_out_r2(str(tmp_path / "markov.npz"), steps=1500)[3] > 0.9
+    assert predictability.held_out_r2(str(tmp_path / "hidden.npz"), steps=1500)[3] < 0.1
