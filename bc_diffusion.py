@@ -477,7 +477,8 @@ if __name__ == "__main__":
     envs = make_vector_env(args, 1, run_name)  # for its spaces only: behaviour cloning never steps it
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
-    demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos", f"{safe_env}.npz")
+    demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos",
+                                               f"{safe_env}.npz")  # beside this script
     demo, demo_meta = load_demonstrations(demo_path, envs, args, resume_state)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)

@@ -841,6 +841,18 @@ def check_teacher_flags(args):
 # <<< shared: check-teacher-flags
 
 
+# >>> shared: check-unused
+def check_unused(args, rules):
+    """A flag given on the command line that this run would not read: a one-line exit that says what it needs.
+    `rules`: (whether the flags are read, what that takes, the flags, space-separated) triples."""
+    given = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    for read, takes, names in rules:
+        for name in names.split():
+            if not read and {name, "no_" + name} & given:
+                sys.exit(f"error: --{name.replace('_', '-')} has no effect unless {takes}; drop it (or add that)")
+# <<< shared: check-unused
+
+
 # >>> shared: check-batch
 def check_batch(args):
     """The rollout batch splits into minibatches of at least 2 transitions (advantages are normalised per minibatch)."""
@@ -856,6 +868,13 @@ def check_batch(args):
 # <<< shared: check-batch
 
 
+# the teacher's flags (and the demonstrations'): read only with --reward fa-opd
+TEACHER_FLAGS = ("demo_path cuda discrim_depth discrim_num_unit teacher_arch time_embed_dim label_repeat disc_lr "
+                 "disc_batch_size disc_updates reward_update_freq expert_loss_rate agent_loss_rate num_samples "
+                 "train_num_samples common_random_numbers temperature noise_scale dist_reduction logit_clip "
+                 "reward_offset absorbing norm_init_from_demos chunk_size teacher_dtype")
+
+
 def check_args(args):
     check_flags(args, {"≥ 1": "num_envs num_steps num_minibatches update_epochs total_timesteps eval_episodes "
                               "hidden_size num_threads depth policy_time_embed_dim num_inference_steps",
@@ -868,6 +887,13 @@ def check_args(args):
     check_flags(args, {"≥ 1": "fm_num_steps", "≥ 0": "beta"})
     if args.beta > 0 and args.reward != "fa-opd":
         sys.exit(f"error: --beta {args.beta} distils FA-OPD's teacher, which only --reward fa-opd trains; add it")
+    check_unused(args, [(args.norm_obs, "--norm-obs", "norm_obs_until"),
+                        (args.reward == "fa-opd", "--reward fa-opd", TEACHER_FLAGS),
+                        (args.beta > 0, "--beta > 0", "fm_num_steps"),
+                        (args.variant == "a2c", "--variant a2c", "actor_learning_rate"),
+                        (args.variant == "ppo", "--variant ppo", "logprob"),
+                        (args.variant == "ppo" and args.logprob == "cnf", "--variant ppo --logprob cnf", "trace"),
+                        (args.variant == "ppo" and args.logprob == "chain", "--variant ppo --logprob chain", "chain_std")])
 
 
 if __name__ == "__main__":
@@ -911,7 +937,8 @@ if __name__ == "__main__":
     # <<< shared: device
     if args.reward == "fa-opd":
         # >>> shared: teacher-setup
-        demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos", f"{safe_env}.npz")
+        demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos",
+                                                   f"{safe_env}.npz")  # beside this script
         demo, demo_meta = load_demonstrations(demo_path, envs, args, resume_state)
         expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
         expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)

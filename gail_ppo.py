@@ -623,6 +623,18 @@ def check_flags(args, rules):
 # <<< shared: check-flags
 
 
+# >>> shared: check-unused
+def check_unused(args, rules):
+    """A flag given on the command line that this run would not read: a one-line exit that says what it needs.
+    `rules`: (whether the flags are read, what that takes, the flags, space-separated) triples."""
+    given = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    for read, takes, names in rules:
+        for name in names.split():
+            if not read and {name, "no_" + name} & given:
+                sys.exit(f"error: --{name.replace('_', '-')} has no effect unless {takes}; drop it (or add that)")
+# <<< shared: check-unused
+
+
 # >>> shared: check-batch
 def check_batch(args):
     """The rollout batch splits into minibatches of at least 2 transitions (advantages are normalised per minibatch)."""
@@ -648,6 +660,7 @@ def check_ppo_flags(args):
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until",
                        "finite": "init_logstd"})
     check_batch(args)
+    check_unused(args, [(args.norm_obs, "--norm-obs", "norm_obs_until")])
 # <<< shared: check-ppo-flags
 
 
@@ -657,6 +670,10 @@ def check_args(args):
                        "≥ 0": "vail_info_constraint vail_beta_lr vail_beta_init gp_lambda logit_clip "
                               "reward_clip",
                        "> 0": "disc_lr", "finite": "reward_offset"})
+    check_unused(args, [(args.variant == "vail", "--variant vail", "vail_z_dim vail_info_constraint vail_beta_lr "
+                                                                  "vail_beta_init"),
+                        (args.variant == "wail", "--variant wail", "gp_lambda"),
+                        (args.variant in ("gail", "vail"), "--variant gail or vail", "gail_reward")])
 
 
 if __name__ == "__main__":
@@ -693,7 +710,8 @@ if __name__ == "__main__":
     act_dim = int(np.prod(envs.single_action_space.shape))
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
-    demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos", f"{safe_env}.npz")
+    demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos",
+                                               f"{safe_env}.npz")  # beside this script
     demo, demo_meta = load_demonstrations(demo_path, envs, args, resume_state)
     expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
     expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)

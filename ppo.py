@@ -425,6 +425,18 @@ def check_flags(args, rules):
 # <<< shared: check-flags
 
 
+# >>> shared: check-unused
+def check_unused(args, rules):
+    """A flag given on the command line that this run would not read: a one-line exit that says what it needs.
+    `rules`: (whether the flags are read, what that takes, the flags, space-separated) triples."""
+    given = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    for read, takes, names in rules:
+        for name in names.split():
+            if not read and {name, "no_" + name} & given:
+                sys.exit(f"error: --{name.replace('_', '-')} has no effect unless {takes}; drop it (or add that)")
+# <<< shared: check-unused
+
+
 # >>> shared: check-batch
 def check_batch(args):
     """The rollout batch splits into minibatches of at least 2 transitions (advantages are normalised per minibatch)."""
@@ -450,6 +462,7 @@ def check_ppo_flags(args):
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until",
                        "finite": "init_logstd"})
     check_batch(args)
+    check_unused(args, [(args.norm_obs, "--norm-obs", "norm_obs_until")])
 # <<< shared: check-ppo-flags
 
 

@@ -25,6 +25,9 @@ FAOPD_CASES = [
     (["--num-envs", str(10**23)], f"error: --num-envs is {10**23}; it must be below 2**31"),  # was numpy's TypeError
     (["--num-minibatches", "3"], "error: --num-minibatches 3 does not divide the batch"),  # a last minibatch of 1
     (["--env-kwargs", '{"render_mode": "human"}'], "error: --env-kwargs sets render_mode"),  # pygame's, mid-run
+    # A flag this run would not read (was taken and ignored):
+    (["--beta", "0", "--fm-num-steps", "5"], "error: --fm-num-steps has no effect unless --beta > 0"),
+    (["--ad-teacher-samples", "7"], "error: --ad-teacher-samples has no effect unless --ad-states teacher"),
     (["--num-minibatches", "5000"], "error: --num-minibatches 5000 exceeds the batch"),
     (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
     (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),
@@ -40,6 +43,8 @@ FAOPD_CASES = [
 ]
 OTHER_CASES = {
     "gail_ppo.py": [(["--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0"),
+                    (["--gp-lambda", "5"], "error: --gp-lambda has no effect unless --variant wail"),
+                    (["--variant", "wail", "--vail-z-dim", "3"], "error: --vail-z-dim has no effect unless --variant vail"),
                     (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1"),
                     (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1")],
     "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1"),
@@ -52,11 +57,15 @@ OTHER_CASES = {
                         (["--seed", "4294967296"], "error: --seed is 4294967296; it must be in [0, 2**31)"),
                         (["--num-inference-steps", "200"], "error: --num-inference-steps 200 exceeds --num-diffusion-steps 100")],
     "fpo.py": [(["--fpo-num-pairs", "0"], "error: --fpo-num-pairs is 0; it must be ≥ 1"),
+               (["--demo-path", "/no/such.npz"], "error: --demo-path has no effect unless --reward fa-opd"),
                (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
     "fm_ppo.py": [(["--beta", "1"], "error: --beta 1.0 distils FA-OPD's teacher, which only --reward fa-opd trains"),
-                  (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0")],
+                  (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0"),
+                  (["--variant", "a2c", "--trace", "exact"], "error: --trace has no effect unless --variant ppo --logprob cnf"),
+                  (["--disc-updates", "5"], "error: --disc-updates has no effect unless --reward fa-opd")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
                (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1"),
+               (["--no-norm-obs", "--norm-obs-until", "0.3"], "error: --norm-obs-until has no effect unless --norm-obs"),
                (["--num-threads", str(2**40)], f"error: --num-threads is {2**40}; it must be below 2**31"),
                (["--init-logstd", "nan"], "error: --init-logstd is nan; it must be finite"),  # was torch's traceback
                (["--exp-name", "a/b"], "error: --exp-name 'a/b' cannot name a run folder"),  # was runs/…__a/b__1__…
