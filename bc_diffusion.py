@@ -284,6 +284,12 @@ def state_digest(obj, digest=None):
     return digest
 
 
+def flags_given():
+    """The flags on the command line, as Args field names (`--no-x` counts as `x`)."""
+    names = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    return names | {name[3:] for name in names if name.startswith("no_")}
+
+
 def load_checkpoint(path, args):
     """The state a --resume checkpoint holds; a one-line exit if it is missing or corrupted, or was written by
     another script or with other flags. Flags not given on the command line take the run's own values (in
@@ -301,10 +307,9 @@ def load_checkpoint(path, args):
     script = os.path.basename(__file__)
     if state.get("script") != script:
         sys.exit(f"error: --resume {path!r} was written by {state.get('script')}, not {script}; resume it with that")
-    given = {a.split("=")[0][2:].replace("_", "-") for a in sys.argv[1:] if a.startswith("--")}
+    given = flags_given()
     for key, value in state["args"].items():
-        flag = key.replace("_", "-")
-        if hasattr(args, key) and not {flag, "no-" + flag} & given:
+        if hasattr(args, key) and key not in given:
             setattr(args, key, value)
     for key, value in vars(args).items():
         if key not in RESUME_MAY_CHANGE and key in state["args"] and state["args"][key] != value:

@@ -345,8 +345,10 @@ def check_args(args):
             sys.exit(f"error: --demo-env-kwargs {args.demo_env_kwargs!r} is not a JSON object; pass e.g. "
                      "'{\"coverage\": 0.25}'")
     for flag, kwargs in (("--env-kwargs", args.env_kwargs), ("--demo-env-kwargs", args.demo_env_kwargs)):
+        if kwargs is None:  # no --demo-env-kwargs: the demonstrations use --env-kwargs
+            continue
         try:  # unknown keywords, or values the env refuses, before any rollout
-            gym.make(args.env_id, **json.loads(kwargs or "{}")).close()
+            gym.make(args.env_id, **json.loads(kwargs)).close()
         except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, TypeError, ValueError) as e:
             sys.exit(f"error: cannot make {args.env_id} with {flag} {kwargs}: {e}; check the id and the keywords")
 

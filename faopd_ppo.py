@@ -425,6 +425,12 @@ def state_digest(obj, digest=None):
     return digest
 
 
+def flags_given():
+    """The flags on the command line, as Args field names (`--no-x` counts as `x`)."""
+    names = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    return names | {name[3:] for name in names if name.startswith("no_")}
+
+
 def load_checkpoint(path, args):
     """The state a --resume checkpoint holds; a one-line exit if it is missing or corrupted, or was written by
     another script or with other flags. Flags not given on the command line take the run's own values (in
@@ -442,10 +448,9 @@ def load_checkpoint(path, args):
     script = os.path.basename(__file__)
     if state.get("script") != script:
         sys.exit(f"error: --resume {path!r} was written by {state.get('script')}, not {script}; resume it with that")
-    given = {a.split("=")[0][2:].replace("_", "-") for a in sys.argv[1:] if a.startswith("--")}
+    given = flags_given()
     for key, value in state["args"].items():
-        flag = key.replace("_", "-")
-        if hasattr(args, key) and not {flag, "no-" + flag} & given:
+        if hasattr(args, key) and key not in given:
             setattr(args, key, value)
     for key, value in vars(args).items():
         if key not in RESUME_MAY_CHANGE and key in state["args"] and state["args"][key] != value:
@@ -757,10 +762,10 @@ def check_flags(args, rules):
 def check_unused(args, rules):
     """A flag given on the command line that this run would not read: a one-line exit that says what it needs.
     `rules`: (whether the flags are read, what that takes, the flags, space-separated) triples."""
-    given = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    given = flags_given()
     for read, takes, names in rules:
         for name in names.split():
-            if not read and {name, "no_" + name} & given:
+            if not read and name in given:
                 sys.exit(f"error: --{name.replace('_', '-')} has no effect unless {takes}; drop it (or add that)")
 # <<< shared: check-unused
 

@@ -38,10 +38,9 @@ COMMANDS = {
 def eval_rows(root, script_and_variant, flags, demo):
     script, *variant = script_and_variant.split()
     with tempfile.TemporaryDirectory() as cwd:
+        demo_flag = [] if script == "ppo.py" else ["--demo-path", demo]  # the plain PPO takes no demonstrations
         command = [sys.executable, os.path.join(root, script), *variant, "--env-id", "Hopper-v5", "--seed", "1",
-                   "--demo-path", demo, *flags.split()]
-        if script == "ppo.py":
-            command = [a for a in command if a not in ("--demo-path", demo)]
+                   *demo_flag, *flags.split()]
         proc = subprocess.run(command, cwd=cwd, capture_output=True, text=True)
         if proc.returncode != 0:  # the last line that says something (tyro's errors end in a box's border)
             said = [line for line in proc.stderr.splitlines() if any(c.isalnum() for c in line)]

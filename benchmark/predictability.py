@@ -29,8 +29,9 @@ def held_out_r2(path, steps=3000, seed=0):
                         nn.Linear(256, y.shape[1]))
     optimizer = torch.optim.Adam(net.parameters(), lr=1e-3)
     train = np.nonzero(~held)[0]
+    rng = np.random.default_rng(seed)
     for _ in range(steps):
-        idx = torch.as_tensor(np.random.default_rng(_).choice(train, 256))
+        idx = torch.as_tensor(rng.choice(train, 256))
         loss = (net(x[idx]) - y[idx]).pow(2).mean()
         optimizer.zero_grad()
         loss.backward()
