@@ -118,8 +118,10 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
             ValueError) as e:  # an unknown id or module, or kwargs the env does not take
-        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
-                 f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
+        unknown_id = isinstance(e, (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError))
+        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. " + (
+            "Check the id (`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId."
+            if unknown_id else "Fix --env-kwargs."))
     if not isinstance(envs.single_action_space, gym.spaces.Box):
         sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
                  "these scripts need continuous (Box) actions")
@@ -220,9 +222,11 @@ class Agent(nn.Module):
 
 
 def save_model(path, agent, args, **extra):
-    """The student with its observation normaliser (`obs_rms.*` in the state dict), its sizes and `extra`."""
+    """The student with its observation normaliser (`obs_rms.*` in the state dict), its sizes, the script that
+    trained it and `extra`."""
     torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features,
-                "act_dim": agent.actor_logstd.shape[1], "args": vars(args), **extra}, path + ".tmp")
+                "act_dim": agent.actor_logstd.shape[1], "args": vars(args), "script": os.path.basename(__file__),
+                **extra}, path + ".tmp")
     os.replace(path + ".tmp", path)  # atomic: a kill never leaves half a model
 
 
@@ -264,6 +268,19 @@ def check_flags(args, rules):
                  "'{\"init_noise_ratio\": 1.5}'")
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
+    sys.excepthook = exit_on_out_of_memory  # from here on
+
+
+def exit_on_out_of_memory(kind, error, traceback):
+    """Sizes this machine cannot hold (a network's width, the batch, the teacher's samples): one line, not a
+    traceback; the last checkpoint is kept. Any other error goes to Python's own hook."""
+    if isinstance(error, (MemoryError, torch.OutOfMemoryError)) or "can't allocate memory" in str(error):
+        asked = str(error).partition("tried to allocate ")[2].split(" ")[0]  # the CPU allocator's bytes
+        print(f"error: out of memory{f' ({int(asked) / 2**30:,.1f} GiB asked for)' if asked.isdigit() else ''}; "
+              "lower the sizes this run asks for (--hidden-size, the batch or sample counts) and rerun",
+              file=sys.stderr)
+    else:
+        sys.__excepthook__(kind, error, traceback)
 # <<< shared: check-flags
 
 

@@ -268,8 +268,10 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
             ValueError) as e:  # an unknown id or module, or kwargs the env does not take
-        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. Check the id "
-                 f"(`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId.")
+        unknown_id = isinstance(e, (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError))
+        sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. " + (
+            "Check the id (`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId."
+            if unknown_id else "Fix --env-kwargs."))
     if not isinstance(envs.single_action_space, gym.spaces.Box):
         sys.exit(f"error: {args.env_id} has a {type(envs.single_action_space).__name__} action space; "
                  "these scripts need continuous (Box) actions")
@@ -302,8 +304,8 @@ def load_demonstrations(path, envs, args, resume_state=None):
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
-        sys.exit(f"error: demonstration file {path!r} not found; make it with `python collect_experts.py "
-                 f"--env-id <env>` or pass --demo-path")
+        sys.exit(f"error: demonstration file {path!r} {'is a folder' if os.path.isdir(path) else 'not found'}; make "
+                 f"it with `python collect_experts.py --env-id <env>` or pass --demo-path")
     try:
         with np.load(path, allow_pickle=False) as data:
             demo = {k: data[k] for k in data.files}
@@ -331,6 +333,12 @@ def load_demonstrations(path, envs, args, resume_state=None):
                                                              or demo[key].dtype == bool)):
             sys.exit(f"error: demonstration file {path!r} has {key} of {demo[key].dtype} {demo[key].shape}, "
                      f"expected numbers of shape {shape}; re-create it with collect_experts.py")
+    if all(k in demo for k in ("terminations", "truncations", "episode_starts")):
+        ends = demo["terminations"].astype(bool) | demo["truncations"].astype(bool)
+        starts = demo["episode_starts"].astype(bool)
+        if not starts[0] or (ends[:-1] != starts[1:]).any():  # each trajectory ends just before the next starts
+            sys.exit(f"error: demonstration file {path!r} has episode ends (terminations, truncations) that do not "
+                     "each come just before an episode start; re-create it with collect_experts.py")
     if not all(np.isfinite(demo[k]).all() for k in ("observations", "actions", "next_observations") if k in demo):
         sys.exit(f"error: demonstration file {path!r} holds NaN or inf; re-create it with collect_experts.py")
     if metadata.get("env_id", args.env_id) != args.env_id:
@@ -381,6 +389,9 @@ def load_for_evaluation(load_model, args):
                  "<exp-name>.cleanrl_model that --save-model writes)")
     probe = make_vector_env(args, 1, "eval")
     try:
+        saved_by = torch.load(path, weights_only=False, map_location="cpu").get("script", script)  # older: none
+        if saved_by != script:  # the PPO scripts' students have one shape: only the name tells them apart
+            raise ValueError(f"{saved_by} trained it; evaluate it with `python {saved_by} --eval-checkpoint …`")
         agent = load_model(path, args)
         with torch.random.fork_rng(devices=[]):  # a sampling policy: the evaluation's random stream stays as it was
             action = np.asarray(agent.act(probe.reset(seed=args.seed)[0]))
@@ -788,9 +799,10 @@ def a2c_losses(agent, s, actions, returns):
 
 # >>> shared: flow-agent-io
 def save_model(path, agent, args, **extra):
-    """The policy with its observation normaliser (`obs_rms.*` in the state dict), its sizes and `extra`."""
+    """The policy with its observation normaliser (`obs_rms.*` in the state dict), its sizes, the script that
+    trained it and `extra`."""
     torch.save({"agent": agent.state_dict(), "obs_dim": agent.critic[0].in_features, "act_dim": agent.act_dim,
-                "args": vars(args), **extra}, path + ".tmp")
+                "args": vars(args), "script": os.path.basename(__file__), **extra}, path + ".tmp")
     os.replace(path + ".tmp", path)  # atomic: a kill never leaves half a model
 
 
@@ -833,6 +845,19 @@ def check_flags(args, rules):
                  "'{\"init_noise_ratio\": 1.5}'")
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
+    sys.excepthook = exit_on_out_of_memory  # from here on
+
+
+def exit_on_out_of_memory(kind, error, traceback):
+    """Sizes this machine cannot hold (a network's width, the batch, the teacher's samples): one line, not a
+    traceback; the last checkpoint is kept. Any other error goes to Python's own hook."""
+    if isinstance(error, (MemoryError, torch.OutOfMemoryError)) or "can't allocate memory" in str(error):
+        asked = str(error).partition("tried to allocate ")[2].split(" ")[0]  # the CPU allocator's bytes
+        print(f"error: out of memory{f' ({int(asked) / 2**30:,.1f} GiB asked for)' if asked.isdigit() else ''}; "
+              "lower the sizes this run asks for (--hidden-size, the batch or sample counts) and rerun",
+              file=sys.stderr)
+    else:
+        sys.__excepthook__(kind, error, traceback)
 # <<< shared: check-flags
 
 
@@ -973,6 +998,11 @@ if __name__ == "__main__":
         run_name, run_dir = resume_state["run_name"], os.path.dirname(os.path.abspath(args.resume))
         if resume_state.get("finished") and all(getattr(args, key, 0) <= resume_state["args"].get(key, 0)
                                                 for key in ("total_timesteps", "num_gradient_steps")):
+            if args.save_model and not resume_state["args"].get("save_model"):  # the model is written as a run ends
+                best = os.path.join(run_dir, "best.cleanrl_model")
+                best = f"; its best evaluated policy is {best}" if os.path.exists(best) else ""
+                sys.exit(f"error: {run_dir} finished without --save-model, so --save-model on --resume writes "
+                         f"nothing (the final weights are only in checkpoint.pt){best}; or start a new run with it")
             print(f"{run_dir} is finished (final.json); nothing to do (a larger --total-timesteps or "
                   "--num-gradient-steps extends it)")
             sys.exit(0)

@@ -56,6 +56,12 @@ def summarize(run_dir):
     return out
 
 
+def is_run(folder):
+    """A folder a script wrote: its final.json, its event files, its checkpoint or its compact diagnostics."""
+    return any(f in ("final.json", "checkpoint.pt", "diagnostics.json") or f.startswith("events")
+               for f in os.listdir(folder))
+
+
 def row(folder):
     final_path = os.path.join(folder, "final.json")
     try:
@@ -69,7 +75,7 @@ def row(folder):
     else:
         diag = {}
     fmt = lambda v: "–" if v is None else f"{v:.3g}"  # noqa: E731
-    score = f"{final['return_mean']:.1f} ± {final['return_std']:.1f}" if "return_mean" in final else "running"
+    score = f"{final['return_mean']:.1f} ± {final['return_std']:.1f}" if "return_mean" in final else "not finished"
     sampled = f"{final['sampled_return_mean']:.1f}" if "sampled_return_mean" in final else "–"
     success = (f"{final['success_rate']:.2f} / {final['sampled_success_rate']:.2f}"
                if "sampled_success_rate" in final else "–")
@@ -83,7 +89,10 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", help="run folders or globs")
     args = parser.parse_args(argv)
-    folders = sorted({f for pattern in args.runs for f in glob.glob(pattern) if os.path.isdir(f)})
+    matched = sorted({f for pattern in args.runs for f in glob.glob(pattern) if os.path.isdir(f)})
+    folders = [f for f in matched if is_run(f)]
+    for folder in sorted(set(matched) - set(folders)):
+        print(f"skipped {folder}: no run in it (no final.json, event file or checkpoint)", file=sys.stderr)
     if not folders:
         raise SystemExit(f"error: no run folder matches {' '.join(args.runs)}")
     print("| run | final return (mean action) | sampled | success (mean / sampled) | episode length | σ (median, last) | "

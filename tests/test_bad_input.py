@@ -109,11 +109,14 @@ def test_malformed_optional_arrays_or_metadata_of_demonstrations_are_refused(tmp
     bad = {"metadata_list": dict(demo, metadata=np.array("[1, 2]")),
            "short_terminations": dict(demo, terminations=np.zeros(7, dtype=bool)),
            "2d_terminations": dict(demo, terminations=np.zeros((n, 2), dtype=bool)),
-           "text_truncations": dict(demo, truncations=np.array(["x"] * n))}
+           "text_truncations": dict(demo, truncations=np.array(["x"] * n)),
+           "every_step_terminates": dict(demo, terminations=np.ones(n, dtype=bool))}  # one trajectory of n steps
     expected = {"metadata_list": "has metadata that is not a JSON object",
                 "short_terminations": "has terminations of bool (7,), expected numbers of shape",
                 "2d_terminations": f"has terminations of bool ({n}, 2)",
-                "text_truncations": "has truncations of <U1"}
+                "text_truncations": "has truncations of <U1",
+                "every_step_terminates": "has episode ends (terminations, truncations) that do not each come just "
+                                         "before an episode start"}
     for name, arrays in bad.items():
         np.savez(tmp_path / f"{name}.npz", **arrays)
         message = refusal(tmp_path, "gail_ppo.py", "--demo-path", tmp_path / f"{name}.npz")
@@ -170,10 +173,12 @@ def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refuse
                                                                     "--save-model writes)")
     for script, path, env_id in [("ppo.py", str(tmp_path / "text.cleanrl_model"), "Hopper-v5"),
                                  ("faopd_ppo.py", model, "Walker2d-v5"),  # another env's sizes
-                                 ("bc_flow.py", model, "Hopper-v5"), ("fpo.py", model, "Hopper-v5")]:
+                                 ("bc_flow.py", model, "Hopper-v5"), ("fpo.py", model, "Hopper-v5"),
+                                 ("gail_ppo.py", model, "Hopper-v5")]:  # another PPO script's student: same shape
         code, line = outcome(script, path, env_id)
         assert code != 0 and line.startswith(f"error: --eval-checkpoint {path!r} is not a model of {script} for "
                                              f"{env_id}"), (script, line)
+    assert "ppo.py trained it; evaluate it with `python ppo.py --eval-checkpoint" in line
     assert not (tmp_path / "runs").exists()
 
 
@@ -196,3 +201,13 @@ def test_kwargs_of_an_env_whose_constructor_cannot_be_inspected_are_passed_unche
                       "--num-envs", "2", "--num-steps", "8", "--num-minibatches", "2", "--total-timesteps", "16",
                       "--eval-episodes", "1", cwd=tmp_path)
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("script,budget", [("ppo.py", "--total-timesteps"), ("bc_flow.py", "--num-gradient-steps")])
+def test_a_network_too_large_for_the_machine_is_one_line(tmp_path, script, budget):
+    """A 10⁶-wide hidden layer asks the CPU allocator for terabytes: one line naming the size flag (was torch's
+    RuntimeError traceback)."""
+    proc = run_script(script, "--hidden-size", "1000000", budget, "4096", cwd=tmp_path)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert last_line(proc.stderr).startswith("error: out of memory (") and "lower the sizes this run asks for " \
+        "(--hidden-size" in last_line(proc.stderr)

@@ -347,3 +347,22 @@ def test_predictability_tells_a_markov_expert_from_one_acting_on_hidden_state(tm
              episode_starts=starts, metadata=meta)
     assert predictability.held_out_r2(str(tmp_path / "markov.npz"), steps=1500)[3] > 0.9
     assert predictability.held_out_r2(str(tmp_path / "hidden.npz"), steps=1500)[3] < 0.1
+
+
+def test_diagnostics_skips_folders_without_a_run(tmp_path, capsys):
+    """A finished run (compact diagnostics), one killed before its final.json and an empty folder: the empty one
+    is skipped with a note, not listed as a run; the unfinished one says so."""
+    import diagnostics
+
+    finished, killed, empty = (tmp_path / name for name in ("finished", "killed", "empty"))
+    for folder in (finished, killed, empty):
+        folder.mkdir()
+    json.dump({"return_mean": 812.5, "return_std": 3.0}, open(finished / "final.json", "w"))
+    json.dump({"approx_kl": 0.02}, open(finished / "diagnostics.json", "w"))
+    json.dump({"approx_kl": 0.5}, open(killed / "diagnostics.json", "w"))
+    diagnostics.main([str(tmp_path / "*")])
+    out, err = capsys.readouterr()
+    assert "| finished | 812.5 ± 3.0 |" in out and "| killed | not finished |" in out
+    assert "empty" not in out and f"skipped {empty}: no run in it" in err
+    with pytest.raises(SystemExit, match="no run folder matches"):
+        diagnostics.main([str(empty)])

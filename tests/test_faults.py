@@ -83,6 +83,12 @@ def test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result(
     again = run_script("faopd_ppo.py", "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path / "b")
     assert again.returncode == 0 and f"{folder} is finished (final.json); nothing to do" in again.stdout, again.stderr
     assert without_wall_clock(eval_rows(folder)) == without_wall_clock(eval_rows(whole_dir))
+    # --save-model asked of a run that finished without it: said, not silently nothing.
+    again = run_script("faopd_ppo.py", "--resume", os.path.join(folder, "checkpoint.pt"), "--save-model",
+                       cwd=tmp_path / "b")
+    assert again.returncode != 0 and "Traceback" not in again.stderr
+    assert last_line(again.stderr).startswith(f"error: {folder} finished without --save-model, so --save-model on "
+                                              "--resume writes nothing")
 
 
 def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper_demo):
