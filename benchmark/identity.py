@@ -29,7 +29,7 @@ COMMANDS = {
     "gail_ppo.py --variant airl": f"{PPO} --disc-epochs 1",
     "drail_ppo.py": f"{PPO} --disc-epochs 1 --num-samples 1",
     "fpo.py": f"{PPO} --reward fa-opd --num-samples 8 --disc-updates 4",  # no action distillation: no K
-    "fm_ppo.py": f"{PPO} --reward fa-opd {TEACHER}",
+    "fm_ppo.py": f"{PPO} --reward fa-opd --beta 2 {TEACHER}",  # FM-PPO + AD: K reaches the targets
     "bc_flow.py": BC,
     "bc_diffusion.py": BC,
 }
@@ -73,8 +73,9 @@ def main(argv=None):
                 before, after = eval_rows(old, name, flags, demo), eval_rows(REPO, name, flags, demo)
                 same = isinstance(before, list) and before == after
                 rows = len(after) if isinstance(after, list) else after
-                print(f"| `{name} {flags}` | {rows} | {'identical' if same else f'DIFFER: {before} vs {after}'} |",
-                      flush=True)
+                verdict = ("identical" if same else f"both {before}" if before == after  # a command neither takes
+                           else f"DIFFER: {before} vs {after}")
+                print(f"| `{name} {flags}` | {rows} | {verdict} |", flush=True)
         finally:
             subprocess.run(["git", "-C", REPO, "worktree", "remove", "--force", old], capture_output=True)
 
