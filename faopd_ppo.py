@@ -210,6 +210,9 @@ class Args:
     """K: Euler steps of FM generation (the action targets of action distillation)"""
     beta: float = 2.0
     """β: weight of the action-distillation MSE (paper: 2)"""
+    beta_schedule: Literal["constant", "linear"] = "constant"
+    """`constant` β (paper) or `linear`: β falls linearly to 0 over the run, as DAgger's mixing weight on the
+    expert decays (Ross et al., 2011), so that the reward alone shapes the end of training"""
     ad_action: Literal["mean", "sample"] = "mean"
     """student action in the AD loss: `mean` μ_φ(s) (reference; keeps PPO's trust region) or `sample`
     (paper's a_π ~ π, reparameterised: its E‖a_π − a_G‖² = ‖μ − a_G‖² + Σσ² collapses σ; README 'Deviations')"""
@@ -838,7 +841,8 @@ def check_teacher_flags(args):
 def check_args(args):
     check_ppo_flags(args)
     check_teacher_flags(args)
-    check_unused(args, [(args.beta > 0, "--beta > 0", "fm_num_steps ad_action ad_sampler ad_reduction ad_states"),
+    check_unused(args, [(args.beta > 0, "--beta > 0",
+                         "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule"),
                         (args.ad_states == "teacher", "--ad-states teacher", "ad_teacher_samples ad_teacher_steps")])
     check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta"})
 
@@ -1088,7 +1092,11 @@ if __name__ == "__main__":
         err = (student_action - targets).pow(2)
         ad_loss = err.sum(1).mean() if args.ad_reduction == "sum" else err.mean()
         ad_losses.append(ad_loss.item())
-        return args.beta * ad_loss
+        return ad_weight() * ad_loss
+
+    def ad_weight():
+        """β of this iteration: constant, or falling linearly to 0 (`--beta-schedule linear`, as the lr anneals)"""
+        return args.beta * (1.0 - (iteration - 1.0) / args.num_iterations if args.beta_schedule == "linear" else 1.0)
 
     ad_losses = []
     # >>> shared: ppo-start
@@ -1313,6 +1321,7 @@ if __name__ == "__main__":
 
         if ad_losses:
             writer.add_scalar("losses/action_distillation", np.mean(ad_losses), global_step)
+            writer.add_scalar("charts/beta", ad_weight(), global_step)
             ad_losses.clear()
 
         # >>> shared: ppo-losses-logging

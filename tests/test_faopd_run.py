@@ -150,3 +150,21 @@ def test_observation_statistics_freeze_after_their_fraction_of_the_budget(tmp_pa
         counts[until] = state["obs_rms.count"].item()
     num_demo = len(np.load(hopper_demo)["observations"])
     assert abs(counts["1.0"] - (num_demo + 512)) < 1e-3 and abs(counts["0.5"] - (num_demo + 256)) < 1e-3, counts
+
+
+def test_a_linear_beta_schedule_falls_to_zero_and_changes_the_student(tmp_path, hopper_demo):
+    """--beta-schedule linear: β of iteration i of N is β·(1 − (i − 1)/N) (2, 1.5, 1, 0.5 over four), and the
+    student it trains differs from the constant schedule's from the second iteration on."""
+    runs = {}
+    for schedule in ("constant", "linear"):
+        cwd = tmp_path / schedule
+        cwd.mkdir()
+        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                          "--total-timesteps", "512", "--eval-every", "0", "--eval-episodes", "1",
+                          "--beta-schedule", schedule, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (runs[schedule],) = run_dirs(cwd)
+    assert scalar_series(runs["constant"], "charts/beta") == [2.0, 2.0, 2.0, 2.0]
+    assert scalar_series(runs["linear"], "charts/beta") == [2.0, 1.5, 1.0, 0.5]
+    ad = {k: scalar_series(v, "losses/action_distillation") for k, v in runs.items()}
+    assert ad["constant"][0] == ad["linear"][0] and ad["constant"][1:] != ad["linear"][1:]

@@ -2,7 +2,8 @@
 same data (DP 0.58, FP 0.53), and its curve is flat from 150k steps on (README "FA-OPD on the six tasks").
 Pilots of the FA-OPD defaults with one change each, at the faopd6 budget and evaluation, against faopd6's
 `fa-opd` runs of the same seeds (commands that differ only by the flag): the weight β of action distillation
-lower (the reference code's 0.5; 0, the reward alone) and higher (5, nearer cloning).
+lower (the reference code's 0.5; 0, the reward alone) and higher (5, nearer cloning); and β falling linearly
+from 2 to 0 over the run (`--beta-schedule linear`, as DAgger's mixing weight on the expert decays).
 
     python benchmark/run.py pilots_maze --workers 2
 """
@@ -14,5 +15,6 @@ ALGORITHMS = {
     "fa-opd-beta0.5": "faopd_ppo.py --beta 0.5",
     "fa-opd-beta0": "faopd_ppo.py --beta 0",
     "fa-opd-beta5": "faopd_ppo.py --beta 5",
+    "fa-opd-betalinear": "faopd_ppo.py --beta-schedule linear",
 }
 COMMON = "--eval-every 50000"
