@@ -264,6 +264,19 @@ def load_for_evaluation(load_model, args):
     finally:
         probe.close()
     return agent
+
+
+EVAL_MODE_FLAGS = {"eval_checkpoint", "env_id", "env_kwargs", "eval_episodes", "eval_stochastic", "seed",
+                   "num_threads", "torch_deterministic", "cuda", "capture_video"}
+
+
+def check_eval_mode(inference_flags=""):
+    """--eval-checkpoint evaluates a saved model with its own sizes and settings: any other flag given (a size, a
+    rate, --resume, …) would go unread, a one-line exit. `inference_flags`: the script's settings that may change."""
+    unread = sorted(flags_given() - EVAL_MODE_FLAGS - set(inference_flags.split()))
+    if unread:
+        sys.exit(f"error: --{unread[0].replace('_', '-')} has no effect with --eval-checkpoint, which evaluates the "
+                 "model with its own sizes and settings; drop it")
 # <<< shared: evaluation
 
 # >>> shared: resume
@@ -331,7 +344,7 @@ def load_checkpoint(path, args):
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
               "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "in (0, 1)": lambda v: 0 < v < 1,
-              "finite": lambda v: True}
+              "finite": lambda v: True, "even, ≥ 2": lambda v: v >= 2 and v % 2 == 0}  # sin/cos pairs
 
 
 def check_flags(args, rules):
@@ -375,9 +388,9 @@ def exit_on_out_of_memory(kind, error, traceback):
 
 
 def check_args(args):
-    check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth time_embed_dim num_inference_steps "
+    check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth num_inference_steps "
                               "eval_episodes num_threads",
-                       "≥ 0": "eval_every", "> 0": "noise_scale", "in (0, 1]": "learning_rate"})
+                       "≥ 0": "eval_every", "even, ≥ 2": "time_embed_dim", "> 0": "noise_scale", "in (0, 1]": "learning_rate"})
 
 
 def time_embedding(t, dim):
@@ -437,19 +450,27 @@ def save_model(path, agent, args):
     os.replace(path + ".tmp", path)  # atomic: a kill never leaves half a model
 
 
+INFERENCE_FLAGS = "num_inference_steps deterministic"  # may differ at --eval-checkpoint from the training's
+
+
 def load_model(path, args):
+    """The saved policy with its own inference settings, but those of INFERENCE_FLAGS given on the command line."""
     ck = torch.load(path, weights_only=False, map_location="cpu")
     saved = Args(**{k: v for k, v in ck["args"].items() if k in Args.__dataclass_fields__})
-    if args is not None:  # inference-time choices may be changed on reload
-        saved.num_inference_steps, saved.deterministic = args.num_inference_steps, args.deterministic
+    for name in INFERENCE_FLAGS.split() if args is not None else ():
+        if name in flags_given():
+            setattr(saved, name, getattr(args, name))
     agent = FlowPolicy(ck["obs_dim"], ck["act_dim"], saved)
     agent.load_state_dict(ck["policy"])
+    agent.inference = {name: getattr(saved, name) for name in INFERENCE_FLAGS.split()}  # what it samples with
     return agent
 
 
 if __name__ == "__main__":
     # >>> shared: bc-setup
     args = tyro.cli(Args)
+    if args.eval_checkpoint:
+        check_eval_mode(INFERENCE_FLAGS)
     resume_state = load_checkpoint(args.resume, args) if args.resume else None  # takes the run's own flags
     check_args(args)
     random.seed(args.seed)
@@ -461,8 +482,10 @@ if __name__ == "__main__":
 
     if args.eval_checkpoint:
         agent = load_for_evaluation(load_model, args)
-        returns, successes, _ = evaluate(agent.act, args, args.eval_episodes, seed=args.seed + 10_000)
-        print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
+        returns, successes, _ = evaluate(agent.act, args, args.eval_episodes, seed=args.seed + 10_000,
+                                         video=f"{safe_env}__eval" if args.capture_video else None)
+        settings = ", ".join(f"--{name.replace('_', '-')} {value}" for name, value in agent.inference.items())
+        print(f"eval of {args.eval_checkpoint} ({settings}) on {args.env_id} over {args.eval_episodes} episodes: "
               f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
         sys.exit(0)
 
@@ -568,9 +591,10 @@ if __name__ == "__main__":
     # <<< shared: logging
 
     # >>> shared: bc-init
-    if args.norm_obs:  # the demonstrations' statistics; a constant dimension keeps scale 1
+    if args.norm_obs:  # the demonstrations' statistics; a constant dimension (or a single state) keeps scale 1
+        obs_std = expert_obs.std(0) if len(expert_obs) > 1 else torch.ones(obs_dim)
         agent.obs_mean.copy_(expert_obs.mean(0))
-        agent.obs_std.copy_(torch.where(expert_obs.std(0) > 1e-6, expert_obs.std(0), torch.ones(obs_dim)))
+        agent.obs_std.copy_(torch.where(obs_std > 1e-6, obs_std, torch.ones(obs_dim)))
     agent.to(device)
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate)
     global_step = 0

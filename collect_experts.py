@@ -44,7 +44,8 @@ class Args:
     env_kwargs: str = "{}"
     """JSON dict of keyword arguments for `gym.make` (the expert's evaluation; see --demo-env-kwargs)"""
     expert: Optional[str] = None
-    """the expert, a model saved by ppo.py (`best.cleanrl_model`, `--save-model`); default experts/{env}/expert.pt"""
+    """the expert, a model saved by ppo.py (`best.cleanrl_model`, `--save-model`); default experts/{env}/expert.pt
+    beside this script"""
     planner: Optional[Literal["maze-planner", "fetch-script", "mppi"]] = None
     """a planner expert instead: `maze-planner` (BFS over the maze cells + PD control; Maze2d), `fetch-script`
     (reach–grasp–carry; FetchPick), `mppi` (sampling-based MPC on the simulator; HandRotate, AntGoal)"""
@@ -75,7 +76,8 @@ class Args:
     demo_name: Optional[str] = None
     """write only the pool, as `{demo_dir}/{env}_{demo_name}.npz` (e.g. the Maze2d coverage sets)"""
     demo_dir: str = "demos"
-    """folder for the demonstration files"""
+    """folder for the demonstration files, from the working directory (the scripts' default demos are the
+    repository's demos/: run from its root to replace them)"""
     mppi_samples: int = 32
     """(mppi) K: noisy action sequences per step (HandRotate 32, AntGoal 16)"""
     mppi_horizon: int = 8
@@ -241,7 +243,7 @@ def load_model(path, args):
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
               "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "in (0, 1)": lambda v: 0 < v < 1,
-              "finite": lambda v: True}
+              "finite": lambda v: True, "even, ≥ 2": lambda v: v >= 2 and v % 2 == 0}  # sin/cos pairs
 
 
 def check_flags(args, rules):
@@ -365,9 +367,14 @@ def check_args(args):
         if kwargs is None:  # no --demo-env-kwargs: the demonstrations use --env-kwargs
             continue
         try:  # unknown keywords, or values the env refuses, before any rollout
-            gym.make(args.env_id, **json.loads(kwargs)).close()
+            env = gym.make(args.env_id, **json.loads(kwargs))
+            env.close()
         except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, TypeError, ValueError) as e:
             sys.exit(f"error: cannot make {args.env_id} with {flag} {kwargs}: {e}; check the id and the keywords")
+        limit = env.spec.max_episode_steps if env.spec else None
+        if limit and args.demo_min_length > limit:
+            sys.exit(f"error: --demo-min-length {args.demo_min_length} exceeds {args.env_id}'s {limit}-step episodes; "
+                     f"pass at most {limit}")
 
 
 def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=None, make_act=None,
@@ -488,8 +495,9 @@ if __name__ == "__main__":
         act, ck, make_act = None, {}, {"maze-planner": faopd_envs.maze_planner,
                                        "fetch-script": faopd_envs.fetch_script}[args.planner]
     else:
-        expert_path = args.expert or os.path.join("experts", safe_env, "expert.pt")
-        act, ck = load_expert_policy(expert_path)
+        expert_path = args.expert or os.path.join("experts", safe_env, "expert.pt")  # as the metadata names it
+        act, ck = load_expert_policy(expert_path if args.expert else
+                                     os.path.join(os.path.dirname(os.path.abspath(__file__)), expert_path))
         make_act = None
         probe = make_env(args.env_id, env_kwargs, 0, False, "")()
         act_shape = probe.action_space.shape
@@ -520,8 +528,13 @@ if __name__ == "__main__":
     kept = [e for e in episodes if len(e["rewards"]) >= args.demo_min_length
             and (e["successes"].max() > 0 or not args.demo_success_only)]
     if not kept:
-        sys.exit(f"error: no demonstration episode was kept (--demo-min-length {args.demo_min_length}"
-                 f"{', --demo-success-only' if args.demo_success_only else ''}); improve the expert or relax these")
+        long_enough = sum(len(e["rewards"]) >= args.demo_min_length for e in episodes)
+        succeeded = sum(e["successes"].max() > 0 for e in episodes)
+        sys.exit(f"error: no demonstration episode was kept: of {len(episodes)}, {long_enough} last "
+                 f"--demo-min-length {args.demo_min_length} steps"
+                 + (f" and {succeeded} succeed (--demo-success-only; an env whose info has no 'success' or "
+                    "'is_success' never does)" if args.demo_success_only else "")
+                 + "; relax these, or improve the expert")
     if args.demo_closest_return is not None:
         kept = [min(kept, key=lambda e: abs(e["rewards"].sum() - args.demo_closest_return))]
     returns = [e["rewards"].sum() for e in kept]

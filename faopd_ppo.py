@@ -408,6 +408,19 @@ def load_for_evaluation(load_model, args):
     finally:
         probe.close()
     return agent
+
+
+EVAL_MODE_FLAGS = {"eval_checkpoint", "env_id", "env_kwargs", "eval_episodes", "eval_stochastic", "seed",
+                   "num_threads", "torch_deterministic", "cuda", "capture_video"}
+
+
+def check_eval_mode(inference_flags=""):
+    """--eval-checkpoint evaluates a saved model with its own sizes and settings: any other flag given (a size, a
+    rate, --resume, …) would go unread, a one-line exit. `inference_flags`: the script's settings that may change."""
+    unread = sorted(flags_given() - EVAL_MODE_FLAGS - set(inference_flags.split()))
+    if unread:
+        sys.exit(f"error: --{unread[0].replace('_', '-')} has no effect with --eval-checkpoint, which evaluates the "
+                 "model with its own sizes and settings; drop it")
 # <<< shared: evaluation
 
 
@@ -744,7 +757,7 @@ def generate(teacher, num_steps, noise_scale, states=None, num_samples=None, x_d
 # >>> shared: check-flags
 FLAG_TESTS = {"≥ 1": lambda v: v >= 1, "≥ 0": lambda v: v >= 0, "> 0": lambda v: v > 0,
               "in [0, 1]": lambda v: 0 <= v <= 1, "in (0, 1]": lambda v: 0 < v <= 1, "in (0, 1)": lambda v: 0 < v < 1,
-              "finite": lambda v: True}
+              "finite": lambda v: True, "even, ≥ 2": lambda v: v >= 2 and v % 2 == 0}  # sin/cos pairs
 
 
 def check_flags(args, rules):
@@ -810,7 +823,8 @@ def check_batch(args):
                  f"--num-steps = {args.num_envs * args.num_steps}); pick a divisor of it")
     if args.norm_adv and args.num_envs * args.num_steps // args.num_minibatches < 2:
         sys.exit(f"error: --num-minibatches {args.num_minibatches} leaves one transition per minibatch, whose "
-                 "advantage cannot be normalised; use fewer minibatches (or --no-norm-adv)")
+                 "advantage cannot be normalised; use fewer minibatches or a larger --num-envs × --num-steps (or "
+                 "--no-norm-adv)")
 # <<< shared: check-batch
 
 
@@ -824,17 +838,18 @@ def check_ppo_flags(args):
                        "in (0, 1]": "gamma learning_rate", "in [0, 1]": "gae_lambda norm_obs_until",
                        "finite": "init_logstd"})
     check_batch(args)
-    check_unused(args, [(args.norm_obs, "--norm-obs", "norm_obs_until")])
+    check_unused(args, [(args.norm_obs, "--norm-obs", "norm_obs_until norm_init_from_demos")])
 # <<< shared: check-ppo-flags
 
 
 # >>> shared: check-teacher-flags
 def check_teacher_flags(args):
     """The FA-OPD teacher's flags (see check_flags)."""
-    check_flags(args, {"≥ 1": "discrim_depth discrim_num_unit time_embed_dim label_repeat disc_batch_size "
+    check_flags(args, {"≥ 1": "discrim_depth discrim_num_unit label_repeat disc_batch_size "
                               "reward_update_freq num_samples train_num_samples chunk_size disc_updates",
                        "≥ 0": "agent_loss_rate expert_loss_rate logit_clip reward_clip",
-                       "> 0": "disc_lr temperature noise_scale", "finite": "reward_offset"})
+                       "> 0": "disc_lr temperature noise_scale", "finite": "reward_offset",
+                       "even, ≥ 2": "time_embed_dim"})
 # <<< shared: check-teacher-flags
 
 
@@ -850,12 +865,14 @@ def check_args(args):
 if __name__ == "__main__":
     # >>> shared: setup
     args = tyro.cli(Args)
+    if args.eval_checkpoint:
+        check_eval_mode()
     resume_state = load_checkpoint(args.resume, args) if args.resume else None  # takes the run's own flags
     check_args(args)
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
-    if args.num_iterations * args.batch_size != args.total_timesteps:
+    if args.num_iterations * args.batch_size != args.total_timesteps and not args.eval_checkpoint:
         print(f"note: --total-timesteps {args.total_timesteps:,} is not a multiple of the batch (--num-envs × "
               f"--num-steps = {args.batch_size:,}); the run takes {args.num_iterations * args.batch_size:,} steps")
     random.seed(args.seed)
@@ -870,7 +887,7 @@ if __name__ == "__main__":
     if args.eval_checkpoint:
         agent = load_for_evaluation(load_model, args)
         returns, successes, _ = evaluate(lambda o: agent.act(o, args.eval_stochastic), args, args.eval_episodes,
-                                      seed=args.seed + 10_000)
+                                      seed=args.seed + 10_000, video=f"{safe_env}__eval" if args.capture_video else None)
         print(f"eval of {args.eval_checkpoint} on {args.env_id} over {args.eval_episodes} episodes: "
               f"return {returns.mean():.2f} ± {returns.std():.2f}, success rate {successes.mean():.3f}")
         sys.exit(0)

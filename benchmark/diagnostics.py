@@ -94,7 +94,8 @@ def main(argv=None):
     for folder in sorted(set(matched) - set(folders)):
         print(f"skipped {folder}: no run in it (no final.json, event file or checkpoint)", file=sys.stderr)
     if not folders:
-        raise SystemExit(f"error: no run folder matches {' '.join(args.runs)}")
+        raise SystemExit(f"error: {'none of the folders that match' if matched else 'no run folder matches'} "
+                         f"{' '.join(args.runs)}{' holds a run' if matched else ''}")
     print("| run | final return (mean action) | sampled | success (mean / sampled) | episode length | σ (median, last) | "
           + " | ".join(COLUMNS) + " |")
     print("|---|---|---|---|---|---|" + "---|" * len(COLUMNS))

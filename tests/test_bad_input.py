@@ -43,14 +43,21 @@ FAOPD_CASES = [
 ]
 OTHER_CASES = {
     "gail_ppo.py": [(["--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0"),
+                    (["--no-norm-obs", "--norm-init-from-demos"],  # was taken and ignored
+                     "error: --norm-init-from-demos has no effect unless --norm-obs"),
                     (["--gp-lambda", "5"], "error: --gp-lambda has no effect unless --variant wail"),
                     (["--variant", "wail", "--vail-z-dim", "3"], "error: --vail-z-dim has no effect unless --variant vail"),
                     (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1"),
                     (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1")],
     "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1"),
+                     (["--beta-start", "0.001"], "error: --beta-start has no effect unless --beta-schedule linear"),
+                     (["--time-embed-dim", "1"], "error: --time-embed-dim is 1; it must be even, ≥ 2"),  # no t at all
                      (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1"),
                      (["--beta-end", "1.5"], "error: --beta-end is 1.5; it must be in (0, 1)")],  # was a NaN stop
     "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
+                   (["--time-embed-dim", "3"], "error: --time-embed-dim is 3; it must be even, ≥ 2"),  # was rounded to 2
+                   (["--eval-checkpoint", "m.cleanrl_model", "--resume", "c.pt"],  # was a flag-mismatch message
+                    "error: --resume has no effect with --eval-checkpoint"),
                    (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object"),
                    (["--learning-rate", "1e9"], "error: --learning-rate is 1000000000.0; it must be in (0, 1]")],
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1"),
@@ -60,10 +67,15 @@ OTHER_CASES = {
                (["--demo-path", "/no/such.npz"], "error: --demo-path has no effect unless --reward fa-opd"),
                (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
     "fm_ppo.py": [(["--beta", "1"], "error: --beta 1.0 distils FA-OPD's teacher, which only --reward fa-opd trains"),
+                  (["--variant", "a2c", "--target-kl", "0.01"], "error: --target-kl has no effect unless --variant ppo"),
+                  (["--policy-time-embed-dim", "1"],  # was a shape error after the run folder was made
+                   "error: --policy-time-embed-dim is 1; it must be even, ≥ 2"),
                   (["--chain-std", "0"], "error: --chain-std is 0.0; it must be > 0"),
                   (["--variant", "a2c", "--trace", "exact"], "error: --trace has no effect unless --variant ppo --logprob cnf"),
                   (["--disc-updates", "5"], "error: --disc-updates has no effect unless --reward fa-opd")],
     "ppo.py": [(["--reward-clip", "-1"], "error: --reward-clip is -1.0; it must be ≥ 0"),
+               (["--eval-checkpoint", "m.cleanrl_model", "--learning-rate", "0.1"],  # was taken and ignored
+                "error: --learning-rate has no effect with --eval-checkpoint"),
                (["--update-epochs", "0"], "error: --update-epochs is 0; it must be ≥ 1"),
                (["--no-norm-obs", "--norm-obs-until", "0.3"], "error: --norm-obs-until has no effect unless --norm-obs"),
                (["--num-threads", str(2**40)], f"error: --num-threads is {2**40}; it must be below 2**31"),
@@ -164,7 +176,7 @@ def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refuse
 
     def outcome(script, path, env_id="Hopper-v5"):
         proc = run_script(script, "--env-id", env_id, "--eval-checkpoint", path, "--eval-episodes", "1", cwd=tmp_path)
-        assert "Traceback" not in proc.stderr, proc.stderr
+        assert "Traceback" not in proc.stderr and "note: --total-timesteps" not in proc.stdout, proc  # no run: no budget
         return proc.returncode, last_line(proc.stdout if proc.returncode == 0 else proc.stderr)
 
     assert outcome("ppo.py", model)[1].startswith(f"eval of {model} on Hopper-v5 over 1 episodes")  # the control

@@ -117,11 +117,24 @@ def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
     rows = open(os.path.join(run_dir, "eval.csv")).read().splitlines()
     assert [r.split(",")[0] for r in rows[1:]] == ["1000", "2000"]
     model = os.path.join(run_dir, f"{name}.cleanrl_model")
-    proc = run_script(script, "--env-id", "Hopper-v5", "--eval-checkpoint", model, "--eval-episodes", "2", *extra,
-                      cwd=tmp_path)
+    # Reloaded with its own inference settings (the flags' defaults had replaced them), its evaluation recorded.
+    proc = run_script(script, "--env-id", "Hopper-v5", "--eval-checkpoint", model, "--eval-episodes", "2",
+                      "--capture-video", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+    settings = "--num-inference-steps 10, --deterministic True" if script == "bc_flow.py" else \
+        "--num-inference-steps 0, --clip-sample 1.0"
+    assert f"eval of {model} ({settings}) on Hopper-v5" in proc.stdout
     if script == "bc_flow.py":  # deterministic: the reloaded policy scores exactly the same
         assert f"return {final['return_mean']:.2f}" in proc.stdout
+    assert [f for f in os.listdir(tmp_path / "videos" / "Hopper-v5__eval") if f.endswith(".mp4")]
+    # A setting given on the command line replaces the saved one; a training flag is refused, unread.
+    proc = run_script(script, "--env-id", "Hopper-v5", "--eval-checkpoint", model, "--eval-episodes", "1",
+                      "--num-inference-steps", "2", cwd=tmp_path)
+    assert proc.returncode == 0 and "(--num-inference-steps 2, " in proc.stdout, proc.stderr
+    proc = run_script(script, "--env-id", "Hopper-v5", "--eval-checkpoint", model, "--hidden-size", "64",
+                      cwd=tmp_path)
+    assert proc.returncode != 0 and last_line(proc.stderr).startswith(
+        "error: --hidden-size has no effect with --eval-checkpoint"), proc.stderr
 
 
 def test_missing_demo_is_a_clear_error(tmp_path):

@@ -364,5 +364,7 @@ def test_diagnostics_skips_folders_without_a_run(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert "| finished | 812.5 ± 3.0 |" in out and "| killed | not finished |" in out
     assert "empty" not in out and f"skipped {empty}: no run in it" in err
-    with pytest.raises(SystemExit, match="no run folder matches"):
+    with pytest.raises(SystemExit, match="none of the folders that match .* holds a run"):
         diagnostics.main([str(empty)])
+    with pytest.raises(SystemExit, match="no run folder matches"):
+        diagnostics.main([str(tmp_path / "nothing*")])
