@@ -1,0 +1,21 @@
+"""On Maze2d FA-OPD does better without action distillation (`pilots_maze`: β = 0 ends at 0.78 / 0.82 where the
+default β = 2 ends at 0.52 / 0.48; README "FA-OPD on the six tasks"). Does the default's AD earn its place on the
+other tasks? The reward alone (β = 0) and β falling linearly from 2 to 0 over the run (`--beta-schedule linear`)
+at the faopd6 budgets and evaluation, against faopd6's `fa-opd` runs of the same seeds (commands that differ only
+by the flag).
+
+    python benchmark/run.py pilots_beta --workers 2
+"""
+
+STUDY = "pilots_beta"
+SEEDS = [1, 2]
+TASKS = {  # as in faopd6
+    "faopd_envs:HandRotate-v0": {"steps": 299_008, "flags": "--eval-episodes 50"},
+    "Walker2d-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
+    "Hopper-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
+}
+ALGORITHMS = {
+    "fa-opd-beta0": "faopd_ppo.py --beta 0",
+    "fa-opd-betalinear": "faopd_ppo.py --beta-schedule linear",
+}
+COMMON = "--eval-every 50000"
