@@ -18,6 +18,8 @@ ALGORITHMS = {
     "fm-ppo-ad_fa-opd": "fm_ppo.py --reward fa-opd --beta 2",
     "fpo_fa-opd": "fpo.py --reward fa-opd",
     "ppo_true-reward": "ppo.py",
+    # the same command as faopd6's Maze2d `fa-opd` runs, whose seeds 1-3 are copied in (their final.json still says
+    # the exp-name they were made under)
     "fa-opd": "faopd_ppo.py",
 }
 COMMON = "--eval-every 50000 --eval-episodes 50"
