@@ -390,7 +390,8 @@ def exit_on_out_of_memory(kind, error, traceback):
 def check_args(args):
     check_flags(args, {"≥ 1": "num_gradient_steps batch_size hidden_size depth num_inference_steps "
                               "eval_episodes num_threads",
-                       "≥ 0": "eval_every", "even, ≥ 2": "time_embed_dim", "> 0": "noise_scale", "in (0, 1]": "learning_rate"})
+                       "≥ 0": "eval_every", "even, ≥ 2": "time_embed_dim", "> 0": "noise_scale",
+                       "in (0, 1]": "learning_rate"})
 
 
 def time_embedding(t, dim):
@@ -457,9 +458,9 @@ def load_model(path, args):
     """The saved policy with its own inference settings, but those of INFERENCE_FLAGS given on the command line."""
     ck = torch.load(path, weights_only=False, map_location="cpu")
     saved = Args(**{k: v for k, v in ck["args"].items() if k in Args.__dataclass_fields__})
-    for name in INFERENCE_FLAGS.split() if args is not None else ():
-        if name in flags_given():
-            setattr(saved, name, getattr(args, name))
+    given = flags_given() if args is not None else set()  # None: a caller in Python, no command line
+    for name in set(INFERENCE_FLAGS.split()) & given:
+        setattr(saved, name, getattr(args, name))
     agent = FlowPolicy(ck["obs_dim"], ck["act_dim"], saved)
     agent.load_state_dict(ck["policy"])
     agent.inference = {name: getattr(saved, name) for name in INFERENCE_FLAGS.split()}  # what it samples with
