@@ -227,6 +227,10 @@ class Args:
     """where a_G is drawn: `student` (paper: the student-visited states), `both` (DAgger's aggregate: the visited
     states and as many of the expert's, each minibatch the same number of each), or `teacher` (reference: joint
     samples of the c=1 teacher, drawn for every minibatch)"""
+    ad_weighting: Literal["none", "discriminator"] = "none"
+    """`none` (paper) or `discriminator`: each state's AD term is weighted by the teacher's own D(s, a_G), detached,
+    so that distillation fades where the teacher does not recognise its target as expert-like (off the
+    demonstrations' support, where its a | s is no better than chance: README 'FA-OPD on the six tasks')"""
     ad_teacher_samples: int = 1024
     """with --ad-states teacher: joint samples per PPO minibatch"""
     ad_teacher_steps: int = 40
@@ -857,8 +861,9 @@ def check_args(args):
     check_ppo_flags(args)
     check_teacher_flags(args)
     check_unused(args, [(args.beta > 0, "--beta > 0",
-                         "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule"),
-                        (args.ad_states == "teacher", "--ad-states teacher", "ad_teacher_samples ad_teacher_steps")])
+                         "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule ad_weighting"),
+                        (args.ad_states == "teacher", "--ad-states teacher", "ad_teacher_samples ad_teacher_steps"),
+                        (args.ad_states != "teacher", "--ad-states student or both", "ad_weighting")])
     check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta"})
 
 
@@ -1093,11 +1098,12 @@ if __name__ == "__main__":
         if args.beta == 0:
             return 0.0
         if args.ad_states in ("student", "both"):
-            states, targets = b_obs[mb_inds], ad_targets[mb_inds]
+            states, targets, weights = b_obs[mb_inds], ad_targets[mb_inds], ad_target_weights[mb_inds]
             if args.ad_states == "both":
                 pick = torch.randint(len(expert_ad_states), (len(mb_inds),))
                 states = torch.cat([states, expert_ad_states[pick]])
                 targets = torch.cat([targets, expert_ad_targets[pick]])
+                weights = torch.cat([weights, expert_ad_target_weights[pick]])
         else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
             with teacher_autocast(args, device):
                 joint = generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=args.ad_teacher_samples,
@@ -1107,7 +1113,10 @@ if __name__ == "__main__":
         student_action = mean if args.ad_action == "mean" else \
             mean + agent.actor_logstd.exp() * torch.randn_like(mean)
         err = (student_action - targets).pow(2)
-        ad_loss = err.sum(1).mean() if args.ad_reduction == "sum" else err.mean()
+        err = err.sum(1, keepdim=True) if args.ad_reduction == "sum" else err
+        if args.ad_weighting == "discriminator":
+            err = err * weights[:, None]
+        ad_loss = err.mean()
         ad_losses.append(ad_loss.item())
         return ad_weight() * ad_loss
 
@@ -1261,8 +1270,17 @@ if __name__ == "__main__":
             with teacher_autocast(args, device):
                 ad_targets = generate(teacher, args.fm_num_steps, args.noise_scale, states=ad_states, x_dim=x_dim,
                                       chunk_size=args.chunk_size, sampler=args.ad_sampler)[:, state_dim:].float()
+            ad_target_weights = torch.ones(len(ad_targets))
+            if args.ad_weighting == "discriminator":  # D(s, a_G) of the teacher that drew a_G
+                ad_target_weights = torch.sigmoid(discriminator_logit(
+                    *estimate_dist_chunked(teacher, torch.cat([ad_states, ad_targets.to(ad_states)], 1), args),
+                    args.temperature)).cpu()
+                writer.add_scalar("teacher/ad_weight_mean", ad_target_weights[:args.batch_size].mean().item(),
+                                  global_step)
             if args.ad_states == "both":
                 ad_targets, expert_ad_targets = ad_targets[:args.batch_size], ad_targets[args.batch_size:]
+                ad_target_weights, expert_ad_target_weights = (ad_target_weights[:args.batch_size],
+                                                               ad_target_weights[args.batch_size:])
         writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
 
         # >>> shared: gae

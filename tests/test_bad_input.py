@@ -28,6 +28,8 @@ FAOPD_CASES = [
     # A flag this run would not read (was taken and ignored):
     (["--beta", "0", "--fm-num-steps", "5"], "error: --fm-num-steps has no effect unless --beta > 0"),
     (["--ad-teacher-samples", "7"], "error: --ad-teacher-samples has no effect unless --ad-states teacher"),
+    (["--ad-states", "teacher", "--ad-weighting", "discriminator"],
+     "error: --ad-weighting has no effect unless --ad-states student or both"),
     (["--num-minibatches", "5000"], "error: --num-minibatches 5000 exceeds the batch"),
     (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
     (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),

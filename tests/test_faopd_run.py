@@ -168,3 +168,23 @@ def test_a_linear_beta_schedule_falls_to_zero_and_changes_the_student(tmp_path, 
     assert scalar_series(runs["linear"], "charts/beta") == [2.0, 1.5, 1.0, 0.5]
     ad = {k: scalar_series(v, "losses/action_distillation") for k, v in runs.items()}
     assert ad["constant"][0] == ad["linear"][0] and ad["constant"][1:] != ad["linear"][1:]
+
+
+def test_discriminator_weighted_action_distillation(tmp_path, hopper_demo):
+    """--ad-weighting discriminator: each state's AD error is scaled by the teacher's D(s, a_G) ∈ (0, 1), so on
+    the first iteration (the same targets, the same student) the logged AD loss falls below the unweighted one by
+    about the weights' mean."""
+    runs = {}
+    for weighting in ("none", "discriminator"):
+        cwd = tmp_path / weighting
+        cwd.mkdir()
+        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                          "--total-timesteps", "256", "--eval-every", "0", "--eval-episodes", "1",
+                          "--update-epochs", "1", "--num-minibatches", "1", "--ad-weighting", weighting, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (runs[weighting],) = run_dirs(cwd)
+    (weight,) = scalar_series(runs["discriminator"], "teacher/ad_weight_mean")[:1]
+    assert 0.01 < weight < 0.99, weight
+    first = {k: scalar_series(v, "losses/action_distillation")[0] for k, v in runs.items()}
+    assert first["discriminator"] < 0.99 * first["none"], first
+    assert 0.3 * weight < first["discriminator"] / first["none"] < 3 * weight, (first, weight)
