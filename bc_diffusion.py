@@ -129,8 +129,7 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         envs = gym.vector.SyncVectorEnv(
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
-            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
+    except Exception as e:  # an unknown id or module, or kwargs the env does not take or cannot be made with
         unknown_id = isinstance(e, (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError))
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. " + (
             "Check the id (`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId."
@@ -155,6 +154,15 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         if not typed:
             sys.exit(f"error: --env-kwargs gives {key} = {value!r}, but {args.env_id} takes a "
                      f"{type(default).__name__} there (default {default!r}); pass one")
+    if env_kwargs:  # kwargs the env takes but cannot run with (frame_skip 0, a missing xml_file): one reset + step
+        try:
+            probe = gym.make(args.env_id, **env_kwargs)
+            probe.reset(seed=0)
+            probe.step((envs.single_action_space.low + envs.single_action_space.high) / 2)
+            probe.close()
+        except Exception as e:
+            sys.exit(f"error: {args.env_id} with --env-kwargs {args.env_kwargs} fails on its first step "
+                     f"({type(e).__name__}: {(str(e).strip().splitlines() or [''])[0]}); fix --env-kwargs")
     return envs
 # <<< shared: make-env
 
@@ -179,6 +187,9 @@ def load_demonstrations(path, envs, args, resume_state=None):
     if missing:
         sys.exit(f"error: demonstration file {path!r} lacks {missing}; re-create it with collect_experts.py")
     obs, act = demo["observations"], demo["actions"]
+    if not all(np.issubdtype(x.dtype, np.integer) or np.issubdtype(x.dtype, np.floating) for x in (obs, act)):
+        sys.exit(f"error: demonstration file {path!r} has observations of {obs.dtype} and actions of {act.dtype}; "
+                 "expected real numbers; re-create it with collect_experts.py")
     if obs.ndim != 2 or act.ndim != 2 or len(obs) != len(act) or len(obs) == 0:
         sys.exit(f"error: demonstration file {path!r} has observations {obs.shape} and actions {act.shape}; "
                  "expected (N, obs_dim) and (N, act_dim) with the same N > 0")
@@ -283,7 +294,8 @@ def check_eval_mode(inference_flags=""):
 # >>> shared: resume
 # Flags that may differ on --resume (where the output goes, how long to run); every other one must match.
 RESUME_MAY_CHANGE = {"resume", "track", "wandb_project_name", "wandb_entity", "num_threads", "cuda", "save_model",
-                     "capture_video", "total_timesteps", "num_gradient_steps", "num_iterations"}
+                     "capture_video", "total_timesteps", "num_gradient_steps", "num_iterations",
+                     "demo_path"}  # the file may move: its pairs' digest must match (load_demonstrations)
 
 
 def state_digest(obj, digest=None):
@@ -319,7 +331,10 @@ def load_checkpoint(path, args):
     another script or with other flags. Flags not given on the command line take the run's own values (in
     `args`), so `--resume <checkpoint>` alone continues the run as it was started."""
     if not os.path.isfile(path):
-        sys.exit(f"error: --resume {path!r} is not a file; pass the checkpoint.pt of an interrupted run")
+        early = os.path.isfile(os.path.join(os.path.dirname(path), "eval.csv"))  # killed before its first checkpoint
+        sys.exit(f"error: --resume {path!r} is not a file; " + (
+            "its run was stopped before its first checkpoint: start it afresh (delete that folder)" if early else
+            "pass the checkpoint.pt of an interrupted run"))
     try:
         state = torch.load(path, weights_only=False, map_location="cpu")
         expected = state.pop("sha256")
@@ -339,6 +354,9 @@ def load_checkpoint(path, args):
         if key not in RESUME_MAY_CHANGE and key in state["args"] and state["args"][key] != value:
             sys.exit(f"error: --resume {path!r} was made with --{key.replace('_', '-')} {state['args'][key]!r}, "
                      f"not {value!r}; resume with the flags the run was started with")
+        if key in given and key not in RESUME_MAY_CHANGE and key not in state["args"] \
+                and value != Args.__dataclass_fields__[key].default:  # a flag newer than the run
+            sys.exit(f"error: --resume {path!r} predates --{key.replace('_', '-')}; resume without it")
     return state
 # <<< shared: resume
 

@@ -118,8 +118,7 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         envs = gym.vector.SyncVectorEnv(
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    except (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError, json.JSONDecodeError, TypeError,
-            ValueError) as e:  # an unknown id or module, or kwargs the env does not take
+    except Exception as e:  # an unknown id or module, or kwargs the env does not take or cannot be made with
         unknown_id = isinstance(e, (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError))
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. " + (
             "Check the id (`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId."
@@ -144,6 +143,15 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         if not typed:
             sys.exit(f"error: --env-kwargs gives {key} = {value!r}, but {args.env_id} takes a "
                      f"{type(default).__name__} there (default {default!r}); pass one")
+    if env_kwargs:  # kwargs the env takes but cannot run with (frame_skip 0, a missing xml_file): one reset + step
+        try:
+            probe = gym.make(args.env_id, **env_kwargs)
+            probe.reset(seed=0)
+            probe.step((envs.single_action_space.low + envs.single_action_space.high) / 2)
+            probe.close()
+        except Exception as e:
+            sys.exit(f"error: {args.env_id} with --env-kwargs {args.env_kwargs} fails on its first step "
+                     f"({type(e).__name__}: {(str(e).strip().splitlines() or [''])[0]}); fix --env-kwargs")
     return envs
 # <<< shared: make-env
 

@@ -50,6 +50,22 @@ def load_grid(name_or_path):
     for required in ("STUDY", "ALGORITHMS", "TASKS", "SEEDS"):
         if not hasattr(module, required):
             raise SystemExit(f"error: grid {path} defines no {required} (see benchmark/grids/cpu.py)")
+    kinds = {"STUDY": (str, "a plain name"), "ALGORITHMS": (dict, "a dict name → command"),
+             "TASKS": (dict, "a dict env id → {'steps': …}"), "SEEDS": ((list, tuple), "a list of ints"),
+             "OVERRIDES": (dict, "a dict suffix → flags")}
+    for name, (kind, what) in kinds.items():
+        if hasattr(module, name) and not isinstance(getattr(module, name), kind):
+            raise SystemExit(f"error: grid {path}: {name} must be {what}, not {getattr(module, name)!r}")
+    if not all(isinstance(seed, int) for seed in module.SEEDS):
+        raise SystemExit(f"error: grid {path}: SEEDS must be a list of ints, not {module.SEEDS!r}")
+    if not module.STUDY or os.path.basename(module.STUDY) != module.STUDY or module.STUDY.startswith("."):
+        raise SystemExit(f"error: grid {path}: STUDY {module.STUDY!r} must be a plain name (no '/', not '.' or '..')")
+    for suffix, flags in getattr(module, "OVERRIDES", {}).items():
+        fixed = {"--seed", "--exp-name", "--env-id", "--total-timesteps", "--num-gradient-steps"} & {
+            f.split("=")[0] for f in str(flags).split()}
+        if fixed:
+            raise SystemExit(f"error: grid {path}: OVERRIDES[{suffix!r}] sets {', '.join(sorted(fixed))}, which the "
+                             "runner sets per run (use SEEDS, TASKS and their 'steps')")
     return module
 
 
@@ -65,7 +81,11 @@ def expand(grid):
             spec = {"command": spec} if isinstance(spec, str) else dict(spec)
             if seed not in spec.get("seeds", grid.SEEDS):
                 continue
-            script_argv = shlex.split(spec["command"])
+            try:
+                script_argv = shlex.split(spec["command"])
+            except ValueError as e:  # an unclosed quote
+                raise SystemExit(f"error: grid {grid.STUDY}: ALGORITHMS[{algorithm!r}] cannot be split ({e}); fix "
+                                 "its quotes")
             offline = os.path.basename(script_argv[0]) in OFFLINE_SCRIPTS
             common = shlex.split(getattr(grid, "OFFLINE_COMMON" if offline else "COMMON", ""))
             for task, task_spec in grid.TASKS.items():

@@ -191,6 +191,12 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.workers < 1:
         raise SystemExit(f"error: --workers is {args.workers}; it must be ≥ 1")
+    given = {a.split("=")[0] for a in (sys.argv[1:] if argv is None else argv)}
+    for flag, read, unless in (("--ray-address", args.backend == "ray", "without --backend ray"),
+                               ("--ray-repo", args.backend == "ray", "without --backend ray"),
+                               ("--update-readme", not args.no_report, "with --no-report")):
+        if flag in given and not read:
+            raise SystemExit(f"error: {flag} has no effect {unless}; drop one of them")
 
     grid = load_grid(args.grid)
     runs = expand(grid)
@@ -202,6 +208,9 @@ def main(argv=None):
         except re.error as e:
             raise SystemExit(f"error: --only {args.only!r} is not a regular expression ({e}); e.g. 'Hopper.*seed1'")
         runs = [r for r in runs if only.search(r.run_id)]
+        if not runs:
+            raise SystemExit(f"error: --only {args.only!r} matches none of grid {grid.STUDY}'s runs "
+                             f"(ids look like {expand(grid)[0].run_id!r})")
     workdir = os.path.abspath(args.workdir)
     missing = sorted({r.argv[1] for r in runs if not os.path.exists(os.path.join(REPO, r.argv[1]))})
     if missing:

@@ -30,6 +30,16 @@ FAOPD_CASES = [
     (["--ad-teacher-samples", "7"], "error: --ad-teacher-samples has no effect unless --ad-states teacher"),
     (["--ad-states", "teacher", "--ad-weighting", "discriminator"],
      "error: --ad-weighting has no effect unless --ad-states student or both"),
+    (["--ad-states", "teacher", "--ad-sampler", "inpaint"],  # was taken and not read
+     "error: --ad-sampler has no effect unless --ad-states student or both"),
+    (["--teacher-arch", "resnet", "--discrim-depth", "6"],  # the resnet has 3 blocks: was taken and not read
+     "error: --discrim-depth has no effect unless --teacher-arch mlp"),
+    (["--env-kwargs", '{"frame_skip": 0}'],  # was a ZeroDivisionError traceback
+     "error: cannot make env 'Hopper-v5' with kwargs {\"frame_skip\": 0}: float division by zero. Fix --env-kwargs"),
+    (["--env-kwargs", '{"xml_file": "/no/such.xml"}'],  # was an OSError traceback
+     "error: cannot make env 'Hopper-v5' with kwargs {\"xml_file\": \"/no/such.xml\"}: File /no/such.xml"),
+    (["--env-kwargs", '{"frame_skip": 2.5}'],  # was a TypeError traceback at the first step
+     "error: Hopper-v5 with --env-kwargs {\"frame_skip\": 2.5} fails on its first step (TypeError"),
     (["--num-minibatches", "5000"], "error: --num-minibatches 5000 exceeds the batch"),
     (["--env-kwargs", "[1, 2]"], "error: --env-kwargs '[1, 2]' is not a JSON object"),
     (["--env-kwargs", "{not json"], "error: --env-kwargs '{not json' is not a JSON object"),
@@ -124,13 +134,16 @@ def test_malformed_optional_arrays_or_metadata_of_demonstrations_are_refused(tmp
            "short_terminations": dict(demo, terminations=np.zeros(7, dtype=bool)),
            "2d_terminations": dict(demo, terminations=np.zeros((n, 2), dtype=bool)),
            "text_truncations": dict(demo, truncations=np.array(["x"] * n)),
-           "every_step_terminates": dict(demo, terminations=np.ones(n, dtype=bool))}  # one trajectory of n steps
+           "every_step_terminates": dict(demo, terminations=np.ones(n, dtype=bool)),  # one trajectory of n steps
+           "text_observations": dict(demo, observations=demo["observations"].astype(str)),  # was a traceback
+           "complex_actions": dict(demo, actions=demo["actions"].astype(np.complex64))}  # was taken, imag dropped
     expected = {"metadata_list": "has metadata that is not a JSON object",
                 "short_terminations": "has terminations of bool (7,), expected numbers of shape",
                 "2d_terminations": f"has terminations of bool ({n}, 2)",
                 "text_truncations": "has truncations of <U1",
                 "every_step_terminates": "has episode ends (terminations, truncations) that do not each come just "
-                                         "before an episode start"}
+                                         "before an episode start",
+                "text_observations": "has observations of <U", "complex_actions": "and actions of complex64"}
     for name, arrays in bad.items():
         np.savez(tmp_path / f"{name}.npz", **arrays)
         message = refusal(tmp_path, "gail_ppo.py", "--demo-path", tmp_path / f"{name}.npz")

@@ -5,6 +5,7 @@ import fcntl
 import glob
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -74,6 +75,21 @@ def test_bad_grid_errors(tmp_path):
         runner.main([dup, "--only", "(", "--dry-run", "--workdir", str(tmp_path)])
     with pytest.raises(SystemExit, match="--workers is 0; it must be ≥ 1"):
         runner.main([dup, "--workers", "0", "--dry-run", "--workdir", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--only 'zzz' matches none of grid d's runs"):  # was an empty report
+        runner.main([dup, "--only", "zzz", "--dry-run", "--workdir", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--ray-address has no effect without --backend ray"):
+        runner.main([dup, "--ray-address", "1.2.3.4:6379", "--dry-run", "--workdir", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--update-readme has no effect with --no-report"):
+        runner.main([dup, "--no-report", "--update-readme", "--dry-run", "--workdir", str(tmp_path)])
+    for body, message in (("SEEDS = 1", "SEEDS must be a list of ints"),  # were tracebacks
+                          ("TASKS = ['Hopper-v5']", "TASKS must be a dict"),
+                          ("STUDY = '../g4'", "must be a plain name"),  # results would land outside results/
+                          ("OVERRIDES = {'_b': '--seed 5'}", "OVERRIDES['_b'] sets --seed"),  # was outvoted
+                          ("ALGORITHMS = {'a': \"ppo.py --env-kwargs '{x\"}", "cannot be split")):
+        grid_file = tmp_path / "typed.py"
+        grid_file.write_text("STUDY = 'x'\nALGORITHMS = {'a': 'ppo.py'}\nTASKS = {'H': {}}\nSEEDS = [1]\n" + body + "\n")
+        with pytest.raises(SystemExit, match=re.escape(message)):
+            runner.expand(runner.load_grid(str(grid_file)))
 
 
 def run_runner(grid_path, workdir, *extra, timeout=400):
