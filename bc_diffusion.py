@@ -411,7 +411,8 @@ def check_args(args):
                               "eval_episodes num_threads",
                        "≥ 0": "eval_every num_inference_steps clip_sample", "even, ≥ 2": "time_embed_dim",
                        "in (0, 1]": "learning_rate"})
-    if args.num_inference_steps > args.num_diffusion_steps:  # there are only T steps to take
+    if args.num_inference_steps > args.num_diffusion_steps and not args.eval_checkpoint:  # only T steps to take
+        # (at --eval-checkpoint the saved model's T decides: load_model)
         sys.exit(f"error: --num-inference-steps {args.num_inference_steps} exceeds --num-diffusion-steps "
                  f"{args.num_diffusion_steps}; use at most that (0 or T: ancestral DDPM)")
 
@@ -515,6 +516,9 @@ def load_model(path, args):
     given = flags_given() if args is not None else set()  # None: a caller in Python, no command line
     for name in set(INFERENCE_FLAGS.split()) & given:
         setattr(saved, name, getattr(args, name))
+    if saved.num_inference_steps > saved.num_diffusion_steps:
+        sys.exit(f"error: --num-inference-steps {saved.num_inference_steps} exceeds the T = "
+                 f"{saved.num_diffusion_steps} steps that {path!r} was trained with; use at most that")
     agent = DiffusionPolicy(ck["obs_dim"], ck["act_dim"], saved)
     agent.load_state_dict(ck["policy"])
     agent.inference = {name: getattr(saved, name) for name in INFERENCE_FLAGS.split()}  # what it samples with

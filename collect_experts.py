@@ -354,6 +354,21 @@ def check_args(args):
         sys.exit(f"error: --demo-name {args.demo_name!r} cannot be part of a file name; pass a name without '/'")
     if args.planner and args.expert:
         sys.exit("error: --planner and --expert both name the expert; pass one of them")
+    given = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    given |= {name[3:] for name in given if name.startswith("no_")}
+    for read, takes, names in ((args.planner == "mppi", "--planner mppi",
+                                "mppi_samples mppi_horizon mppi_sigma mppi_temperature mppi_knots"),
+                               (not args.planner, "a ppo.py --expert (a planner's actions are its own)",
+                                "expert_action_noise"),
+                               (args.demo_name is None, "no --demo-name (which writes the pool alone)",
+                                "demo_sizes default_demo write_pool")):
+        for name in set(names.split()) & given:
+            if not read:
+                sys.exit(f"error: --{name.replace('_', '-')} has no effect unless {takes}; drop it")
+    if args.demo_closest_return is not None and not args.demo_name and any(
+            count > 1 for _, count, by_transitions in demo_sizes(args) if not by_transitions):
+        sys.exit("error: --demo-closest-return keeps one trajectory, fewer than --demo-sizes asks; pass "
+                 "--demo-sizes 1 (or a --demo-name)")
     if args.demo_closest_return is not None and not np.isfinite(args.demo_closest_return):
         sys.exit(f"error: --demo-closest-return is {args.demo_closest_return}; pass a finite return")
     try:  # before the rollouts, so that a folder that cannot be written loses no work
@@ -481,6 +496,9 @@ def load_expert_policy(expert_path):
         agent = load_model(expert_path, None)
     except Exception as e:  # not a torch file, or not a ppo.py model
         sys.exit(f"error: --expert {expert_path!r} is not a model saved by ppo.py ({type(e).__name__}: {e})")
+    if ck.get("script", "ppo.py") != "ppo.py":  # an imitation learner's student is no expert of record
+        sys.exit(f"error: --expert {expert_path!r} was trained by {ck['script']}, not ppo.py; pass a ppo.py model "
+                 "(README 'Tasks')")
 
     def act(o):
         with torch.no_grad():
@@ -561,6 +579,9 @@ if __name__ == "__main__":
     else:
         subsets, names = {"pool": kept}, {"pool": f"{safe_env}_pool{len(kept)}.npz"}
         for size, count, by_transitions in demo_sizes(args):
+            if not by_transitions and count > len(kept):  # the filters kept fewer than this subset names
+                sys.exit(f"error: --demo-sizes asks for {count} trajectories, but {len(kept)} of the "
+                         f"{len(episodes)} rolled out were kept; collect more (--num-demo-episodes) or lower it")
             subsets[size] = first_transitions(kept, count) if by_transitions else kept[:count]
             names[size] = f"{safe_env}_{size}.npz" if by_transitions else f"{safe_env}_{size}traj.npz"
         names[args.default_demo] = f"{safe_env}.npz"  # the file every script loads by default

@@ -160,6 +160,13 @@ def test_the_computed_sizes_are_not_flags(tmp_path):
 
 
 COLLECT_CASES = [
+    (["--env-id", "Hopper-v5", "--mppi-knots", "2"], "error: --mppi-knots has no effect unless --planner mppi"),
+    (["--env-id", "faopd_envs:Maze2d-v0", "--planner", "maze-planner", "--expert-action-noise", "0.5"],
+     "error: --expert-action-noise has no effect unless a ppo.py --expert"),  # was recorded, never applied
+    (["--env-id", "Hopper-v5", "--demo-name", "x", "--no-write-pool"],
+     "error: --write-pool has no effect unless no --demo-name"),
+    (["--env-id", "Hopper-v5", "--num-demo-episodes", "2", "--demo-sizes", "2", "--default-demo", "2",
+      "--demo-closest-return", "3000"], "error: --demo-closest-return keeps one trajectory"),  # wrote 1 for 2
     (["--env-id", "Hopper-v5", "--demo-sizes", "²", "--default-demo", "²"], "error: --demo-sizes '²' holds '²'"),
     (["--env-id", "Hopper-v5", "--num-demo-episodes", "3", "--demo-sizes", "10", "--default-demo", "10"],
      "error: --demo-sizes holds 10 trajectories, more than --num-demo-episodes 3 collects"),

@@ -135,6 +135,11 @@ def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
                       cwd=tmp_path)
     assert proc.returncode != 0 and last_line(proc.stderr).startswith(
         "error: --hidden-size has no effect with --eval-checkpoint"), proc.stderr
+    if script == "bc_diffusion.py":  # more steps than the model's own T = 20 (not the flag's default 100)
+        proc = run_script(script, "--env-id", "Hopper-v5", "--eval-checkpoint", model, "--num-inference-steps", "50",
+                          cwd=tmp_path)
+        assert proc.returncode != 0 and last_line(proc.stderr).startswith(
+            "error: --num-inference-steps 50 exceeds the T = 20 steps that"), proc.stderr
 
 
 def test_missing_demo_is_a_clear_error(tmp_path):

@@ -188,3 +188,34 @@ def test_discriminator_weighted_action_distillation(tmp_path, hopper_demo):
     first = {k: scalar_series(v, "losses/action_distillation")[0] for k, v in runs.items()}
     assert first["discriminator"] < 0.99 * first["none"], first
     assert 0.3 * weight < first["discriminator"] / first["none"] < 3 * weight, (first, weight)
+
+
+def test_resume_follows_a_moved_demo_file_and_refuses_a_flag_newer_than_the_run(tmp_path, hopper_demo):
+    """The demonstrations may move between start and --resume (their pairs' digest is what must match); a flag
+    that the checkpoint does not record (a run started before the flag existed) is refused unless at its default."""
+    import shutil
+    import sys as _sys
+
+    _sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from faopd_ppo import state_digest
+
+    shutil.copy(hopper_demo, tmp_path / "demo.npz")
+    common = ["--env-id", "Hopper-v5", *TINY, *FAST_TEACHER, "--eval-every", "0"]
+    proc = run_script("faopd_ppo.py", *common, "--demo-path", "demo.npz", "--total-timesteps", "128", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    checkpoint = os.path.join(run_dir, "checkpoint.pt")
+    (tmp_path / "moved").mkdir()
+    shutil.move(tmp_path / "demo.npz", tmp_path / "moved" / "demo.npz")
+    proc = run_script("faopd_ppo.py", "--resume", checkpoint, "--total-timesteps", "256",
+                      "--demo-path", tmp_path / "moved" / "demo.npz", cwd=tmp_path)
+    assert proc.returncode == 0 and "resumed" in proc.stdout, proc.stderr
+    state = torch.load(checkpoint, weights_only=False)
+    state.pop("sha256")
+    del state["args"]["ad_weighting"]  # as a checkpoint written before --ad-weighting existed
+    state["sha256"] = state_digest(state).hexdigest()
+    torch.save(state, checkpoint)
+    proc = run_script("faopd_ppo.py", "--resume", checkpoint, "--total-timesteps", "384",
+                      "--ad-weighting", "discriminator", cwd=tmp_path)
+    assert proc.returncode != 0 and last_line(proc.stderr).startswith(
+        f"error: --resume {checkpoint!r} predates --ad-weighting; resume without it"), proc.stderr
