@@ -124,7 +124,13 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
                         "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "64"]}.items():
         cwd = tmp_path / name
         cwd.mkdir()
-        proc = run_script("faopd_ppo.py", *common, *flags, cwd=cwd)
+        if name == "teacher":  # --fm-num-steps (the student-state targets' K) is not read there: refused
+            flags = flags + ["--ad-teacher-steps", "5"]
+            k = common.index("--fm-num-steps")
+            run_common = common[:k] + common[k + 2:]
+        else:
+            run_common = common
+        proc = run_script("faopd_ppo.py", *run_common, *flags, cwd=cwd)
         assert proc.returncode == 0, (name, proc.stderr)
         (run_dir,) = run_dirs(cwd)
         series[name] = [round(v, 6) for v in scalar_series(run_dir, "losses/action_distillation")]
