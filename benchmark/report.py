@@ -367,7 +367,11 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("grid", help="grid name (benchmark/grids/<name>.py) or path")
     parser.add_argument("--update-readme", action="store_true", help="rewrite README.md's block for this study")
+    parser.add_argument("--workdir", default=REPO,
+                        help="where the grid's runs/ are and its benchmark/results/ go (as run.py's --workdir)")
     args = parser.parse_args()
 
     grid = load_grid(args.grid)
-    write_report(grid, expand(grid), update_readme=args.update_readme)
+    if not os.path.isdir(args.workdir):
+        raise SystemExit(f"error: --workdir {args.workdir!r} is not a folder; pass the one run.py wrote to")
+    write_report(grid, expand(grid), os.path.abspath(args.workdir), update_readme=args.update_readme)

@@ -384,3 +384,16 @@ def test_diagnostics_skips_folders_without_a_run(tmp_path, capsys):
         diagnostics.main([str(empty)])
     with pytest.raises(SystemExit, match="no run folder matches"):
         diagnostics.main([str(tmp_path / "nothing*")])
+
+
+def test_report_reads_and_writes_under_its_workdir(tmp_path):
+    """report.py --workdir: the report of a grid run with run.py --workdir goes there, not into the repository."""
+    grid = write_grid(tmp_path / "wd.py", "wd_study", {"a": "ppo.py"}, {"Hopper-v5": {}}, [1])
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "benchmark", "report.py"), grid, "--workdir",
+                           str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "benchmark" / "results" / "wd_study").is_dir()
+    assert not os.path.exists(os.path.join(ROOT, "benchmark", "results", "wd_study"))
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "benchmark", "report.py"), grid, "--workdir",
+                           str(tmp_path / "nope")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0 and "error: --workdir" in proc.stderr and "is not a folder" in proc.stderr
