@@ -70,6 +70,9 @@ def row(folder):
         sys.exit(f"error: {final_path} is unreadable ({e}); restore it (`git checkout -- '{final_path}'`) or rerun the run")
     if any(f.startswith("events") for f in os.listdir(folder)):
         diag = summarize(folder)
+        if not diag:  # tensorboard skips what it cannot parse: say so rather than print a row of dashes
+            print(f"warning: {folder}: its event files hold no readable scalars (truncated or not tensorboard's); "
+                  "its diagnostics are missing", file=sys.stderr)
     elif os.path.exists(os.path.join(folder, "diagnostics.json")):
         diag = json.load(open(os.path.join(folder, "diagnostics.json")))
     else:

@@ -384,6 +384,12 @@ def test_diagnostics_skips_folders_without_a_run(tmp_path, capsys):
         diagnostics.main([str(empty)])
     with pytest.raises(SystemExit, match="no run folder matches"):
         diagnostics.main([str(tmp_path / "nothing*")])
+    garbage = tmp_path / "garbage"  # event files tensorboard cannot parse: warned about, not silently dashes
+    garbage.mkdir()
+    (garbage / "events.out.tfevents.1.host").write_bytes(b"not an event file" * 10)
+    diagnostics.main([str(garbage)])
+    out, err = capsys.readouterr()
+    assert "| garbage | not finished |" in out and "its event files hold no readable scalars" in err
 
 
 def test_report_reads_and_writes_under_its_workdir(tmp_path):
