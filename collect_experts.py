@@ -13,6 +13,7 @@ files in the format of README "Demonstration file format", which `load_demonstra
 script reads. A slow planner's collection resumes after an interruption.
 """
 
+import functools
 import inspect
 import json
 import os
@@ -143,16 +144,23 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         if not typed:
             sys.exit(f"error: --env-kwargs gives {key} = {value!r}, but {args.env_id} takes a "
                      f"{type(default).__name__} there (default {default!r}); pass one")
-    if env_kwargs:  # kwargs the env takes but cannot run with (frame_skip 0, a missing xml_file): one reset + step
-        try:
-            probe = gym.make(args.env_id, **env_kwargs)
-            probe.reset(seed=0)
-            probe.step((envs.single_action_space.low + envs.single_action_space.high) / 2)
-            probe.close()
-        except Exception as e:
-            sys.exit(f"error: {args.env_id} with --env-kwargs {args.env_kwargs} fails on its first step "
-                     f"({type(e).__name__}: {(str(e).strip().splitlines() or [''])[0]}); fix --env-kwargs")
+    if env_kwargs:
+        check_env_steps(args.env_id, args.env_kwargs)
     return envs
+
+
+@functools.lru_cache(maxsize=None)  # once per process: every evaluation makes its envs again
+def check_env_steps(env_id, env_kwargs):
+    """Kwargs the env takes but cannot run with (frame_skip 2.5): one reset and one step of a separate env, so
+    that the run's own envs and random states are untouched; a one-line exit if it fails."""
+    try:
+        probe = gym.make(env_id, **json.loads(env_kwargs))
+        probe.reset(seed=0)
+        probe.step((probe.action_space.low + probe.action_space.high) / 2)
+        probe.close()
+    except Exception as e:
+        sys.exit(f"error: {env_id} with --env-kwargs {env_kwargs} fails on its first step "
+                 f"({type(e).__name__}: {(str(e).strip().splitlines() or [''])[0]}); fix --env-kwargs")
 # <<< shared: make-env
 
 
@@ -294,6 +302,24 @@ def exit_on_out_of_memory(kind, error, traceback):
 # <<< shared: check-flags
 
 
+def flags_given():
+    """The flags on the command line, as Args field names (`--no-x` counts as `x`)."""
+    names = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
+    return names | {name[3:] for name in names if name.startswith("no_")}
+
+
+# >>> shared: check-unused
+def check_unused(args, rules):
+    """A flag given on the command line that this run would not read: a one-line exit that says what it needs.
+    `rules`: (whether the flags are read, what that takes, the flags, space-separated) triples."""
+    given = flags_given()
+    for read, takes, names in rules:
+        for name in names.split():
+            if not read and name in given:
+                sys.exit(f"error: --{name.replace('_', '-')} has no effect unless {takes}; drop it (or add that)")
+# <<< shared: check-unused
+
+
 # Each task's recipe: the defaults `python collect_experts.py --env-id <id>` starts from (any flag overrides
 # them); they wrote the shipped datasets (README "Tasks").
 LOCOMOTION = dict(num_demo_episodes=30, demo_min_length=1000)
@@ -354,17 +380,11 @@ def check_args(args):
         sys.exit(f"error: --demo-name {args.demo_name!r} cannot be part of a file name; pass a name without '/'")
     if args.planner and args.expert:
         sys.exit("error: --planner and --expert both name the expert; pass one of them")
-    given = {a.split("=")[0][2:].replace("-", "_") for a in sys.argv[1:] if a.startswith("--")}
-    given |= {name[3:] for name in given if name.startswith("no_")}
-    for read, takes, names in ((args.planner == "mppi", "--planner mppi",
-                                "mppi_samples mppi_horizon mppi_sigma mppi_temperature mppi_knots"),
-                               (not args.planner, "a ppo.py --expert (a planner's actions are its own)",
-                                "expert_action_noise"),
-                               (args.demo_name is None, "no --demo-name (which writes the pool alone)",
-                                "demo_sizes default_demo write_pool")):
-        for name in set(names.split()) & given:
-            if not read:
-                sys.exit(f"error: --{name.replace('_', '-')} has no effect unless {takes}; drop it")
+    check_unused(args, [(args.planner == "mppi", "--planner mppi",
+                         "mppi_samples mppi_horizon mppi_sigma mppi_temperature mppi_knots"),
+                        (not args.planner, "a ppo.py --expert (a planner's actions are its own)", "expert_action_noise"),
+                        (args.demo_name is None, "no --demo-name (which writes the pool alone)",
+                         "demo_sizes default_demo write_pool")])
     if args.demo_closest_return is not None and not args.demo_name and any(
             count > 1 for _, count, by_transitions in demo_sizes(args) if not by_transitions):
         sys.exit("error: --demo-closest-return keeps one trajectory, fewer than --demo-sizes asks; pass "

@@ -18,6 +18,7 @@ failure nor one that ends on success needs a hand-set sign for its reward. Only 
 """
 
 import contextlib
+import functools
 import fcntl
 import hashlib
 import inspect
@@ -299,16 +300,23 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
         if not typed:
             sys.exit(f"error: --env-kwargs gives {key} = {value!r}, but {args.env_id} takes a "
                      f"{type(default).__name__} there (default {default!r}); pass one")
-    if env_kwargs:  # kwargs the env takes but cannot run with (frame_skip 0, a missing xml_file): one reset + step
-        try:
-            probe = gym.make(args.env_id, **env_kwargs)
-            probe.reset(seed=0)
-            probe.step((envs.single_action_space.low + envs.single_action_space.high) / 2)
-            probe.close()
-        except Exception as e:
-            sys.exit(f"error: {args.env_id} with --env-kwargs {args.env_kwargs} fails on its first step "
-                     f"({type(e).__name__}: {(str(e).strip().splitlines() or [''])[0]}); fix --env-kwargs")
+    if env_kwargs:
+        check_env_steps(args.env_id, args.env_kwargs)
     return envs
+
+
+@functools.lru_cache(maxsize=None)  # once per process: every evaluation makes its envs again
+def check_env_steps(env_id, env_kwargs):
+    """Kwargs the env takes but cannot run with (frame_skip 2.5): one reset and one step of a separate env, so
+    that the run's own envs and random states are untouched; a one-line exit if it fails."""
+    try:
+        probe = gym.make(env_id, **json.loads(env_kwargs))
+        probe.reset(seed=0)
+        probe.step((probe.action_space.low + probe.action_space.high) / 2)
+        probe.close()
+    except Exception as e:
+        sys.exit(f"error: {env_id} with --env-kwargs {env_kwargs} fails on its first step "
+                 f"({type(e).__name__}: {(str(e).strip().splitlines() or [''])[0]}); fix --env-kwargs")
 # <<< shared: make-env
 
 

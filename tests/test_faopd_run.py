@@ -200,9 +200,7 @@ def test_resume_follows_a_moved_demo_file_and_refuses_a_flag_newer_than_the_run(
     """The demonstrations may move between start and --resume (their pairs' digest is what must match); a flag
     that the checkpoint does not record (a run started before the flag existed) is refused unless at its default."""
     import shutil
-    import sys as _sys
 
-    _sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     from faopd_ppo import state_digest
 
     shutil.copy(hopper_demo, tmp_path / "demo.npz")
