@@ -236,6 +236,10 @@ class Args:
     """with --ad-states teacher: joint samples per PPO minibatch"""
     ad_teacher_steps: int = 40
     """with --ad-states teacher: Euler steps per joint sample"""
+    ad_teacher_draw: Literal["minibatch", "rollout"] = "minibatch"
+    """with --ad-states teacher: `minibatch` (reference: fresh joint samples for every PPO minibatch, ≈5× the
+    run's cost) or `rollout` (one pool of ad_teacher_samples × num_minibatches joint samples per rollout, from
+    which each minibatch draws ad_teacher_samples: update_epochs× fewer teacher passes)"""
 
     # >>> shared: args-derived
     batch_size: tyro.conf.Suppress[int] = 0
@@ -889,7 +893,8 @@ def check_args(args):
     check_teacher_flags(args)
     check_unused(args, [(args.beta > 0, "--beta > 0",
                          "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule ad_weighting"),
-                        (args.ad_states == "teacher", "--ad-states teacher", "ad_teacher_samples ad_teacher_steps"),
+                        (args.ad_states == "teacher", "--ad-states teacher",
+                         "ad_teacher_samples ad_teacher_steps ad_teacher_draw"),
                         (args.ad_states != "teacher", "--ad-states student or both",
                          "ad_weighting ad_sampler fm_num_steps")])
     check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta"})
@@ -1133,9 +1138,10 @@ if __name__ == "__main__":
                 targets = torch.cat([targets, expert_ad_targets[pick]])
                 weights = torch.cat([weights, expert_ad_target_weights[pick]])
         else:  # reference variant: joint (s, a) samples of the c=1 teacher itself
-            with teacher_autocast(args, device):
-                joint = generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=args.ad_teacher_samples,
-                                 x_dim=x_dim, chunk_size=args.chunk_size).float().cpu()
+            if args.ad_teacher_draw == "rollout":
+                joint = ad_pool[torch.randint(len(ad_pool), (args.ad_teacher_samples,))]
+            else:
+                joint = draw_teacher_joint(args.ad_teacher_samples)
             states, targets = joint[:, :obs_dim].clamp(-agent.obs_rms.clip, agent.obs_rms.clip), joint[:, state_dim:]
         mean = agent.actor_mean(states)
         student_action = mean if args.ad_action == "mean" else \
@@ -1147,6 +1153,12 @@ if __name__ == "__main__":
         ad_loss = err.mean()
         ad_losses.append(ad_loss.item())
         return ad_weight() * ad_loss
+
+    def draw_teacher_joint(num_samples):
+        """joint (s, a) ~ G_θ(· | c=1), the state part as the student sees it (normalised)"""
+        with teacher_autocast(args, device):
+            return generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=num_samples,
+                            x_dim=x_dim, chunk_size=args.chunk_size).float().cpu()
 
     def ad_weight():
         """β of this iteration: constant, or falling linearly to 0 (`--beta-schedule linear`, as the lr anneals)"""
@@ -1309,6 +1321,8 @@ if __name__ == "__main__":
                 ad_targets, expert_ad_targets = ad_targets[:args.batch_size], ad_targets[args.batch_size:]
                 ad_target_weights, expert_ad_target_weights = (ad_target_weights[:args.batch_size],
                                                                ad_target_weights[args.batch_size:])
+        if args.beta > 0 and args.ad_states == "teacher" and args.ad_teacher_draw == "rollout":
+            ad_pool = draw_teacher_joint(args.ad_teacher_samples * args.num_minibatches)
         writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
 
         # >>> shared: gae

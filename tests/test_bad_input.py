@@ -28,6 +28,7 @@ FAOPD_CASES = [
     # A flag this run would not read (was taken and ignored):
     (["--beta", "0", "--fm-num-steps", "5"], "error: --fm-num-steps has no effect unless --beta > 0"),
     (["--ad-teacher-samples", "7"], "error: --ad-teacher-samples has no effect unless --ad-states teacher"),
+    (["--ad-teacher-draw", "rollout"], "error: --ad-teacher-draw has no effect unless --ad-states teacher"),
     (["--ad-states", "teacher", "--ad-weighting", "discriminator"],
      "error: --ad-weighting has no effect unless --ad-states student or both"),
     (["--ad-states", "teacher", "--ad-sampler", "inpaint"],  # was taken and not read

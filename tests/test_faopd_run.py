@@ -121,10 +121,12 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     series = {}
     for name, flags in {"default": [], "both": ["--ad-states", "both"], "inpaint": ["--ad-sampler", "inpaint"],
                         "sample": ["--ad-action", "sample"], "sum": ["--ad-reduction", "sum"],
-                        "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "64"]}.items():
+                        "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "64"],
+                        "teacher-rollout": ["--ad-states", "teacher", "--ad-teacher-samples", "64",
+                                            "--ad-teacher-draw", "rollout"]}.items():
         cwd = tmp_path / name
         cwd.mkdir()
-        if name == "teacher":  # --fm-num-steps (the student-state targets' K) is not read there: refused
+        if name.startswith("teacher"):  # --fm-num-steps (the student-state targets' K) is not read there: refused
             flags = flags + ["--ad-teacher-steps", "5"]
             k = common.index("--fm-num-steps")
             run_common = common[:k] + common[k + 2:]
@@ -138,6 +140,7 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     for name, values in series.items():
         if name != "default":
             assert values != series["default"], name
+    assert series["teacher-rollout"] != series["teacher"]
 
 
 def test_observation_statistics_freeze_after_their_fraction_of_the_budget(tmp_path, hopper_demo):

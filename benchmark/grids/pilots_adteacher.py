@@ -1,0 +1,22 @@
+"""The reference code's action distillation, on joint (s, a) samples of the c=1 teacher (`--ad-states teacher`),
+is the one change that lifted Maze2d (`pilots_maze`: 0.70 on seed 1, the default 0.52), where the teacher's
+a | s at the student's states is no better than chance (README "FA-OPD on the six tasks"); but drawing fresh
+samples for every minibatch ran at 140 steps/s. Its cheap form, one pool of joint samples per rollout that the
+minibatches draw from (`--ad-teacher-draw rollout`), on a goal task and two locomotion tasks, at the faopd6
+budgets and evaluation, against faopd6's `fa-opd` runs of the same seeds (commands that differ only by the flags).
+
+    python benchmark/run.py pilots_adteacher --workers 2
+"""
+
+STUDY = "pilots_adteacher"
+SEEDS = [1, 2]
+TASKS = {  # as in faopd6
+    "faopd_envs:Maze2d-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
+    "Walker2d-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
+    "Hopper-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
+    "faopd_envs:HandRotate-v0": {"steps": 299_008, "flags": "--eval-episodes 50"},
+}
+ALGORITHMS = {
+    "fa-opd-adteacher-rollout": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout",
+}
+COMMON = "--eval-every 50000"
