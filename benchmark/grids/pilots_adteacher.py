@@ -20,5 +20,9 @@ TASKS = {  # as in faopd6
 }
 ALGORITHMS = {
     "fa-opd-adteacher-rollout": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout --ad-teacher-samples 128",
+    # next: the same with β falling linearly from 2 to 0, so that the reward alone (which on Maze2d goes past
+    # cloning: β = 0 ends at 0.78 / 0.82) shapes the end of the run
+    "fa-opd-adteacher-rollout-betalinear": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
+                                           "--ad-teacher-samples 128 --beta-schedule linear",
 }
 COMMON = "--eval-every 50000"
