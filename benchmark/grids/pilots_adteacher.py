@@ -23,6 +23,9 @@ ALGORITHMS = {
     # the pool at the per-minibatch form's own sample count (1024 per minibatch, a pool of 32768): does the
     # per-minibatch form's 0.70 (pilots_maze, seed 1) survive the cheap draw?
     "fa-opd-adteacher-rollout1024": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout",
+    # next: the same pool with a quarter of the Euler steps (10 of 40), a quarter of its sampling cost
+    "fa-opd-adteacher-rollout1024-k10": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
+                                        "--ad-teacher-steps 10",
     # next: the same with β falling linearly from 2 to 0, so that the reward alone (which on Maze2d goes past
     # cloning: β = 0 ends at 0.78 / 0.82) shapes the end of the run
     "fa-opd-adteacher-rollout-betalinear": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
