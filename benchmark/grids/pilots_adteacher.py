@@ -3,8 +3,8 @@ is the one change that lifted Maze2d (`pilots_maze`: 0.70 on seed 1, the default
 a | s at the student's states is no better than chance (README "FA-OPD on the six tasks"); but drawing fresh
 samples for every minibatch ran at 140 steps/s. Its cheap form, one pool of joint samples per rollout that the
 minibatches draw from (`--ad-teacher-draw rollout`), with as many joint samples per minibatch as PPO's minibatch
-has transitions (128: a pool of 4096 per rollout) and with the per-minibatch form's own 1024 (a pool of 32768,
-3× the default's teacher sampling), on a goal task and three others, at the faopd6
+has transitions (128: a pool of 4096 per rollout) and with the per-minibatch form's own 1024 (a pool of 32768
+joint samples of 40 Euler steps per rollout: 1.3M teacher passes over rows, the default's AD 4096 × 100 = 0.4M), on a goal task and three others, at the faopd6
 budgets and evaluation, against faopd6's `fa-opd` runs of the same seeds (commands that differ only by the flags).
 
     python benchmark/run.py pilots_adteacher --workers 2
