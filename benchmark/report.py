@@ -10,6 +10,8 @@ Writes benchmark/results/<study>/:
                  the step budgets stated
   normalized.md  expert-normalised scores (random policy = 0, the demonstrations' expert = 1) per task, and the
                  interquartile mean over all runs and tasks with a 95 % stratified-bootstrap confidence interval
+  improvement.md the probability that a run of fa-opd ends above a run of each other method (rliable's), with a
+                 95 % stratified-bootstrap confidence interval
   runs.md        every run: final score, median SPS, wall-clock
   curves_<task>.png   evaluation return or success vs env steps, mean over seeds with a ± std band
   report.md      all of the above tables, with the command that made them
@@ -224,6 +226,39 @@ def stratified_bootstrap_iqm(scores_by_task, reps=2000, seed=0):
     return point, float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))
 
 
+def probability_of_improvement(x_by_task, y_by_task):
+    """rliable's P(X > Y): over the tasks both have, the mean of P(a run of X scores above a run of Y), ties
+    counting half."""
+    tasks = [t for t in x_by_task if t in y_by_task]
+    return float(np.mean([np.mean((x_by_task[t][:, None] > y_by_task[t][None, :])
+                                  + 0.5 * (x_by_task[t][:, None] == y_by_task[t][None, :])) for t in tasks]))
+
+
+def improvement_table(records, method="fa-opd", reps=2000, seed=0):
+    """P(method > each other algorithm) from the final scores (no normalisation needed: it compares within a
+    task), with a 95 % CI that resamples each algorithm's runs within each task (stratified bootstrap)."""
+    scores = {}
+    for r in records:
+        scores.setdefault(r["algorithm"], {}).setdefault(r["task"], []).append(final_score(r))
+    scores = {a: {t: np.array(v) for t, v in by_task.items()} for a, by_task in scores.items()}
+    if method not in scores or len(scores) < 2:
+        return ""
+    rng = np.random.default_rng(seed)
+    resample = lambda by_task: {t: rng.choice(v, size=len(v)) for t, v in by_task.items()}  # noqa: E731
+    lines = [f"| {method} over | P({method} > method) [95 % CI] | tasks |", "|---|---|---|"]
+    for other, by_task in scores.items():
+        shared = [t for t in scores[method] if t in by_task]
+        if other == method or not shared:
+            continue
+        point = probability_of_improvement(scores[method], by_task)
+        samples = [probability_of_improvement(resample(scores[method]), resample(by_task)) for _ in range(reps)]
+        lines.append(f"| {other} | {point:.2f} [{np.percentile(samples, 2.5):.2f}, "
+                     f"{np.percentile(samples, 97.5):.2f}] | {len(shared)} |")
+    return ("\n".join(lines) + f"\n\nProbability of improvement (as rliable computes it): the chance that a run of "
+            f"{method} ends above a run of the other method on the same task, ties counting half, averaged over "
+            "the tasks both have.\n")
+
+
 def normalized_table(records, refs):
     tasks = [t for t in dict.fromkeys(r["task"] for r in records) if t in refs]
     if not tasks:
@@ -332,14 +367,17 @@ def write_report(grid, runs, workdir=REPO, update_readme=False):
     tasks = list(dict.fromkeys(r["task"] for r in records))
     refs = reference_scores(tasks, os.path.join(out_dir, "reference_scores.json"))
     parts = {"table.md": main_table(records, grid), "normalized.md": normalized_table(records, refs),
-             "runs.md": runs_table(records)}
+             "improvement.md": improvement_table(records), "runs.md": runs_table(records)}
     for name, text in parts.items():
-        open(os.path.join(out_dir, name), "w").write(text)
+        if text:
+            open(os.path.join(out_dir, name), "w").write(text)
     for task in tasks:
         plot_task(records, task, os.path.join(out_dir, f"curves_{task.replace(':', '_')}.png"))
     finished = f"{len(records)} of {len(runs)} runs finished"
     sections = {"table": f"#### Final performance\n\n{parts['table.md']}\n",
                 "normalized": f"#### Expert-normalised scores\n\n{parts['normalized.md']}\n",
+                "improvement": f"#### Probability of improvement\n\n{parts['improvement.md']}\n"
+                if parts["improvement.md"] else "",
                 "curves": "#### Learning curves\n\n" + "".join(
                     f"![{t}](benchmark/results/{grid.STUDY}/curves_{t.replace(':', '_')}.png)\n" for t in tasks) + "\n",
                 "runs": f"#### Runs\n\n{parts['runs.md']}"}

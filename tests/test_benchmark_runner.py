@@ -294,6 +294,13 @@ def test_report_on_synthetic_logs(tmp_path):
     # sorted (0.25, 0.5, 0.5, 0.75, 1, 1) at indices 1..4 = (0.5 + 0.5 + 0.75 + 1) / 4 = 0.6875
     assert "| fa-opd | 0.50 ± 0.20 | 0.83 ± 0.24 | 0.69 [" in normalized
     assert report.iqm([1, 2, 3, 4, 100, -100, 2, 3]) == pytest.approx(np.mean([2, 2, 3, 3]))
+    # fa-opd's Hopper runs (1000, 2000, 3000) against gail's (500, 500, 800): above in all 9 pairs; gail has no
+    # Fetch-pick runs, so one task counts. fp (1500 × 3): above in 6 of 9 pairs on Hopper.
+    improvement = open(out / "improvement.md").read()
+    assert "| gail | 1.00 [1.00, 1.00] | 1 |" in improvement and "| fp | 0.67 [" in improvement
+    x, y = {"a": np.array([1.0, 2.0]), "b": np.array([5.0])}, {"a": np.array([2.0, 0.0]), "b": np.array([4.0, 6.0])}
+    brute = np.mean([np.mean([1.0 if p > q else 0.5 if p == q else 0.0 for p in x[t] for q in y[t]]) for t in x])
+    assert report.probability_of_improvement(x, y) == pytest.approx(brute) == pytest.approx((0.625 + 0.5) / 2)
     point, lo, hi = report.stratified_bootstrap_iqm({"a": np.array([0.2, 0.4, 0.6, 0.8])})
     assert lo <= point <= hi and 0.2 <= lo and hi <= 0.8
     assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | – | 800.0 (1,000) | – | – | 2.0 min |" in open(out / "runs.md").read()
