@@ -147,8 +147,13 @@ def budget_of(rs):
 def main_table(records, grid):
     tasks = list(dict.fromkeys(r["task"] for r in records))
     algorithms = [a for a in dict.fromkeys(r["algorithm"] for r in records)]
+    def ours(task):  # the online runs' env steps as a share of the paper's budget for the task
+        steps = [r["global_step"] for r in records if r["task"] == task and "gradient_steps" not in r]
+        paper_steps = PAPER_BUDGET.get(paper_task(task))
+        return f"ours, {100 * max(steps) / paper_steps:.3g} % of the paper's env steps" if steps and paper_steps else "ours"
+
     header = "| method | " + " | ".join(
-        f"{t} (ours) | {paper_task(t) or t} (paper, {PAPER_BUDGET.get(paper_task(t), 0) / 1e6:.0f}M steps)"
+        f"{t} ({ours(t)}) | {paper_task(t) or t} (paper, {PAPER_BUDGET.get(paper_task(t), 0) / 1e6:.0f}M steps)"
         for t in tasks) + " |"
     lines = [header, "|---|" + "---|---|" * len(tasks)]
     for algo in algorithms:

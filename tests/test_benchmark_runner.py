@@ -289,6 +289,7 @@ def test_report_on_synthetic_logs(tmp_path):
     assert "| gail | 600.0 ± 141.4 (3 seeds, 1,000 env steps) | 2921.7 | – | 0.280 |" in table
     assert "| fp | 1500.0 ± 0.0 (3 seeds, 100 gradient steps) | 1950.4 |" in table
     assert "Hopper (paper, 25M steps)" in table and "Fetch-pick (paper, 10M steps)" in table
+    assert "Hopper-v5 (ours, 0.004 % of the paper's env steps)" in table  # 1,000 of 25M
     normalized = open(out / "normalized.md").read()
     # fa-opd normalised: Hopper 0.25, 0.5, 0.75; Fetch 0.5, 1, 1 → IQM of the six = mean of middle 3 of
     # sorted (0.25, 0.5, 0.5, 0.75, 1, 1) at indices 1..4 = (0.5 + 0.5 + 0.75 + 1) / 4 = 0.6875
