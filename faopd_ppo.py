@@ -1155,16 +1155,22 @@ if __name__ == "__main__":
         return ad_weight() * ad_loss
 
     def draw_teacher_joint(num_samples):
-        """joint (s, a) ~ G_θ(· | c=1), the state part as the student sees it (normalised)"""
+        """joint (s, a) ~ G_θ(· | c=1), the state part as the student sees it (normalised), without the samples
+        of the absorbing pair (flag > 0.5): it has no action to distil, and its state part, ≈ 0, is the mean
+        state (on Hand-rotate 14 % of a trained teacher's samples)"""
         with teacher_autocast(args, device):
-            return generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=num_samples,
-                            x_dim=x_dim, chunk_size=args.chunk_size).float().cpu()
+            joint = generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=num_samples,
+                             x_dim=x_dim, chunk_size=args.chunk_size).float().cpu()
+        ordinary = joint[:, obs_dim:state_dim].sum(1) <= 0.5  # (no flag, --no-absorbing: every sample)
+        joint = joint[ordinary]
+        ad_draws.append((1.0 - ordinary.float().mean().item(), len(joint)))
+        return joint
 
     def ad_weight():
         """β of this iteration: constant, or falling linearly to 0 (`--beta-schedule linear`, as the lr anneals)"""
         return args.beta * (1.0 - (iteration - 1.0) / args.num_iterations if args.beta_schedule == "linear" else 1.0)
 
-    ad_losses = []
+    ad_losses, ad_draws = [], []  # AD losses; (share of absorbing samples dropped, samples kept) per teacher draw
     # >>> shared: ppo-start
     start_time, time_outside_training = time.time(), 0.0
     steps_at_start, sps = global_step, resume_state["sps"] if resume_state else 0
@@ -1400,6 +1406,10 @@ if __name__ == "__main__":
             writer.add_scalar("losses/action_distillation", np.mean(ad_losses), global_step)
             writer.add_scalar("charts/beta", ad_weight(), global_step)
             ad_losses.clear()
+        if ad_draws:  # --ad-states teacher: the share of its samples dropped as absorbing pairs, and those kept
+            writer.add_scalar("teacher/ad_absorbing_fraction", np.mean([d[0] for d in ad_draws]), global_step)
+            writer.add_scalar("teacher/ad_samples_kept", np.mean([d[1] for d in ad_draws]), global_step)
+            ad_draws.clear()
 
         # >>> shared: ppo-losses-logging
         writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)

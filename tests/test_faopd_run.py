@@ -5,6 +5,7 @@ import json
 import os
 
 import numpy as np
+import pytest
 import torch
 
 from conftest import TINY, last_line, run_dirs, run_script, scalar_series, write_random_demos
@@ -121,8 +122,8 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     series = {}
     for name, flags in {"default": [], "both": ["--ad-states", "both"], "inpaint": ["--ad-sampler", "inpaint"],
                         "sample": ["--ad-action", "sample"], "sum": ["--ad-reduction", "sum"],
-                        "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "64"],
-                        "teacher-rollout": ["--ad-states", "teacher", "--ad-teacher-samples", "64",
+                        "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "512"],
+                        "teacher-rollout": ["--ad-states", "teacher", "--ad-teacher-samples", "512",
                                             "--ad-teacher-draw", "rollout"]}.items():
         cwd = tmp_path / name
         cwd.mkdir()
@@ -137,6 +138,15 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
         (run_dir,) = run_dirs(cwd)
         series[name] = [round(v, 6) for v in scalar_series(run_dir, "losses/action_distillation")]
         assert series[name] and np.isfinite(series[name]).all(), name
+        # The teacher's samples of the absorbing pair (the random demos' falls make one) are not distilled:
+        # an untrained teacher flags some, and only the others are kept (512 per minibatch; the pool: × 2).
+        dropped = scalar_series(run_dir, "teacher/ad_absorbing_fraction")
+        kept = scalar_series(run_dir, "teacher/ad_samples_kept")
+        if name.startswith("teacher"):
+            drawn = 512 * (2 if name == "teacher-rollout" else 1)
+            assert dropped and 0 < dropped[0] < 0.5 and kept[0] == pytest.approx(drawn * (1 - dropped[0])), name
+        else:
+            assert not dropped and not kept, name
     for name, values in series.items():
         if name != "default":
             assert values != series["default"], name
