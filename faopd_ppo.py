@@ -1157,7 +1157,7 @@ if __name__ == "__main__":
     def draw_teacher_joint(num_samples):
         """joint (s, a) ~ G_θ(· | c=1), the state part as the student sees it (normalised), without the samples
         of the absorbing pair (flag > 0.5): it has no action to distil, and its state part, ≈ 0, is the mean
-        state (on Hand-rotate 14 % of a trained teacher's samples)"""
+        state (teacher/ad_absorbing_fraction logs their share)"""
         with teacher_autocast(args, device):
             joint = generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=num_samples,
                              x_dim=x_dim, chunk_size=args.chunk_size).float().cpu()
