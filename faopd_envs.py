@@ -232,17 +232,22 @@ class AntGoal(gym.Wrapper):
     """Ant-v5 without early termination walks to a goal at radius 5 in direction U(π/2 ± π/2·g) (= U(0, π) at
     g = 1); joint-state reset noise 0.1·r. Observation (33): Ant's body state with its x, y (29, no contact
     forces), the goal (2), goal − torso x, y (2). Reward: progress towards the goal per step. Success: the torso
-    within 0.5 m of the goal at any step so far (latched); episodes always last 100 steps."""
+    within 0.5 m of the goal at any step so far (latched); episodes always last 100 steps.
+
+    `expert_reward=True` is for training an expert (`ppo.py`), not the task: Ant-v5's own reward with its
+    forward velocity replaced by the velocity towards the goal (progress / dt, plus its healthy reward, minus its
+    control and contact costs), and the episode ends when the torso leaves Ant-v5's healthy height."""
 
     radius, success_radius = 5.0, 0.5
 
-    def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, render_mode=None):
+    def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, expert_reward=False, render_mode=None):
         check_ratios(init_noise_ratio, goal_noise_ratio)
-        super().__init__(gym.make("Ant-v5", terminate_when_unhealthy=False, include_cfrc_ext_in_observation=False,
+        super().__init__(gym.make("Ant-v5", terminate_when_unhealthy=bool(expert_reward),
+                                  include_cfrc_ext_in_observation=False,
                                   exclude_current_positions_from_observation=False,
                                   reset_noise_scale=0.1 * init_noise_ratio, render_mode=render_mode,
                                   max_episode_steps=None).unwrapped)
-        self.goal_noise_ratio = goal_noise_ratio
+        self.goal_noise_ratio, self.expert_reward = goal_noise_ratio, bool(expert_reward)
         self.observation_space = spaces.Box(-np.inf, np.inf, (33,), np.float64)
 
     def _obs(self, ant_obs):
@@ -260,11 +265,14 @@ class AntGoal(gym.Wrapper):
         return self._obs(ant_obs), {"success": False}
 
     def step(self, action):
-        ant_obs, _, _, _, _ = self.env.step(action)
+        ant_obs, _, terminated, _, info = self.env.step(action)
         distance = self.distance()
         reward, self.last_distance = self.last_distance - distance, distance
+        if self.expert_reward:
+            reward = (reward / self.env.unwrapped.dt + info["reward_survive"] + info["reward_ctrl"]
+                      + info["reward_contact"])
         self.reached = self.reached or distance <= self.success_radius
-        return self._obs(ant_obs), reward, False, False, {"success": self.reached, "distance": distance}
+        return self._obs(ant_obs), reward, terminated, False, {"success": self.reached, "distance": distance}
 
 
 # --- planner experts for the shipped demonstrations (no training; they use the task's structure or its

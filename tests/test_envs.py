@@ -115,6 +115,35 @@ def test_ant_success_is_latched_and_episodes_do_not_end_early():
     assert steps == 100
 
 
+def test_ant_expert_reward_is_ant_v5s_with_the_velocity_towards_the_goal_and_ends_when_unhealthy():
+    """expert_reward=True (for training its expert): per step, the progress / dt in place of Ant-v5's forward
+    velocity term, the rest of Ant-v5's reward as Ant-v5 itself computes it (a twin Ant-v5 in lockstep); a fall
+    ends the episode."""
+    env = gym.make("faopd_envs:AntGoal-v0", expert_reward=True)
+    twin = gym.make("Ant-v5", include_cfrc_ext_in_observation=False, exclude_current_positions_from_observation=False,
+                    max_episode_steps=None).unwrapped
+    env.reset(seed=0)
+    twin.reset(seed=0)
+    task = task_of(env, faopd_envs.AntGoal)
+    assert np.array_equal(twin.data.qpos, task.env.unwrapped.data.qpos)
+    distance = np.linalg.norm(twin.data.qpos[:2] - task.goal)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        action = rng.uniform(-1, 1, 8)
+        _, reward, terminated, _, info = env.step(action)
+        _, twin_reward, _, _, twin_info = twin.step(action)
+        progress, distance = distance - info["distance"], info["distance"]
+        expected = progress / twin.dt + twin_reward - twin_info["reward_forward"]
+        assert reward == pytest.approx(expected, abs=1e-9) and not terminated
+    task.env.unwrapped.data.qpos[2] = 2.0  # above Ant-v5's healthy height range (0.2, 1)
+    assert env.step(np.zeros(8))[2]
+    plain = gym.make("faopd_envs:AntGoal-v0")  # the task itself: progress only, no early end
+    plain.reset(seed=0)
+    task_of(plain, faopd_envs.AntGoal).env.unwrapped.data.qpos[2] = 2.0
+    _, reward, terminated, _, info = plain.step(np.zeros(8))
+    assert not terminated and abs(reward) < 0.5
+
+
 def initial_spread(env_id, ratio, n=25):
     """Std over resets of the quantity each task randomises initially (both noise ratios set to `ratio`)."""
     env = gym.make(env_id, init_noise_ratio=ratio, goal_noise_ratio=ratio)
