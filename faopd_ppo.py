@@ -238,8 +238,11 @@ class Args:
     """with --ad-states teacher: Euler steps per joint sample"""
     ad_teacher_draw: Literal["minibatch", "rollout"] = "minibatch"
     """with --ad-states teacher: `minibatch` (reference: fresh joint samples for every PPO minibatch, ≈5× the
-    run's cost) or `rollout` (one pool of ad_teacher_samples × num_minibatches joint samples per rollout, from
-    which each minibatch draws ad_teacher_samples: update_epochs× fewer teacher passes)"""
+    run's cost) or `rollout` (one pool of joint samples per rollout, from which each minibatch draws
+    ad_teacher_samples: update_epochs× fewer teacher passes)"""
+    ad_teacher_pool: int = 0
+    """with --ad-teacher-draw rollout: joint samples in the pool (0: ad_teacher_samples × num_minibatches, as
+    many as the minibatches draw in one epoch)"""
 
     # >>> shared: args-derived
     batch_size: tyro.conf.Suppress[int] = 0
@@ -895,9 +898,11 @@ def check_args(args):
                          "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule ad_weighting"),
                         (args.ad_states == "teacher", "--ad-states teacher",
                          "ad_teacher_samples ad_teacher_steps ad_teacher_draw"),
+                        (args.ad_states == "teacher" and args.ad_teacher_draw == "rollout",
+                         "--ad-states teacher --ad-teacher-draw rollout", "ad_teacher_pool"),
                         (args.ad_states != "teacher", "--ad-states student or both",
                          "ad_weighting ad_sampler fm_num_steps")])
-    check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta"})
+    check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta ad_teacher_pool"})
 
 
 if __name__ == "__main__":
@@ -1328,7 +1333,7 @@ if __name__ == "__main__":
                 ad_target_weights, expert_ad_target_weights = (ad_target_weights[:args.batch_size],
                                                                ad_target_weights[args.batch_size:])
         if args.beta > 0 and args.ad_states == "teacher" and args.ad_teacher_draw == "rollout":
-            ad_pool = draw_teacher_joint(args.ad_teacher_samples * args.num_minibatches)
+            ad_pool = draw_teacher_joint(args.ad_teacher_pool or args.ad_teacher_samples * args.num_minibatches)
         writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
 
         # >>> shared: gae

@@ -29,6 +29,10 @@ FAOPD_CASES = [
     (["--beta", "0", "--fm-num-steps", "5"], "error: --fm-num-steps has no effect unless --beta > 0"),
     (["--ad-teacher-samples", "7"], "error: --ad-teacher-samples has no effect unless --ad-states teacher"),
     (["--ad-teacher-draw", "rollout"], "error: --ad-teacher-draw has no effect unless --ad-states teacher"),
+    (["--ad-states", "teacher", "--ad-teacher-pool", "4096"],
+     "error: --ad-teacher-pool has no effect unless --ad-states teacher --ad-teacher-draw rollout"),
+    (["--ad-states", "teacher", "--ad-teacher-draw", "rollout", "--ad-teacher-pool", "-1"],
+     "error: --ad-teacher-pool is -1; it must be ≥ 0"),
     (["--ad-states", "teacher", "--ad-weighting", "discriminator"],
      "error: --ad-weighting has no effect unless --ad-states student or both"),
     (["--ad-states", "teacher", "--ad-sampler", "inpaint"],  # was taken and not read

@@ -124,7 +124,9 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
                         "sample": ["--ad-action", "sample"], "sum": ["--ad-reduction", "sum"],
                         "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "512"],
                         "teacher-rollout": ["--ad-states", "teacher", "--ad-teacher-samples", "512",
-                                            "--ad-teacher-draw", "rollout"]}.items():
+                                            "--ad-teacher-draw", "rollout"],
+                        "teacher-pool": ["--ad-states", "teacher", "--ad-teacher-samples", "512",
+                                         "--ad-teacher-draw", "rollout", "--ad-teacher-pool", "768"]}.items():
         cwd = tmp_path / name
         cwd.mkdir()
         if name.startswith("teacher"):  # --fm-num-steps (the student-state targets' K) is not read there: refused
@@ -139,18 +141,19 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
         series[name] = [round(v, 6) for v in scalar_series(run_dir, "losses/action_distillation")]
         assert series[name] and np.isfinite(series[name]).all(), name
         # The teacher's samples of the absorbing pair (the random demos' falls make one) are not distilled:
-        # an untrained teacher flags some, and only the others are kept (512 per minibatch; the pool: × 2).
+        # an untrained teacher flags some, and only the others are kept (512 per minibatch; the pool: × 2
+        # minibatches, or --ad-teacher-pool).
         dropped = scalar_series(run_dir, "teacher/ad_absorbing_fraction")
         kept = scalar_series(run_dir, "teacher/ad_samples_kept")
         if name.startswith("teacher"):
-            drawn = 512 * (2 if name == "teacher-rollout" else 1)
+            drawn = {"teacher": 512, "teacher-rollout": 1024, "teacher-pool": 768}[name]
             assert dropped and 0 < dropped[0] < 0.5 and kept[0] == pytest.approx(drawn * (1 - dropped[0])), name
         else:
             assert not dropped and not kept, name
     for name, values in series.items():
         if name != "default":
             assert values != series["default"], name
-    assert series["teacher-rollout"] != series["teacher"]
+    assert series["teacher-rollout"] != series["teacher"] and series["teacher-pool"] != series["teacher-rollout"]
 
 
 def test_observation_statistics_freeze_after_their_fraction_of_the_budget(tmp_path, hopper_demo):
