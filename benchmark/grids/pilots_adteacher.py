@@ -26,6 +26,11 @@ ALGORITHMS = {
     # next: the same pool with a quarter of the Euler steps (10 of 40), a quarter of its sampling cost
     "fa-opd-adteacher-rollout1024-k10": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
                                         "--ad-teacher-steps 10",
+    # next: a quarter of the pool (8192 joint samples per rollout, each minibatch still drawing 1024) with 10 Euler
+    # steps, a sixteenth of the 1024 pool's sampling cost: is it the minibatch's 1024 or the pool's spread that
+    # lifts Maze2d? (run after the fix that drops the absorbing pair's samples from AD)
+    "fa-opd-adteacher-pool8192-k10": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
+                                     "--ad-teacher-pool 8192 --ad-teacher-steps 10",
     # next: the same with β falling linearly from 2 to 0, so that the reward alone (which on Maze2d goes past
     # cloning: β = 0 ends at 0.78 / 0.82) shapes the end of the run
     "fa-opd-adteacher-rollout-betalinear": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
