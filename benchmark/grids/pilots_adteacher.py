@@ -23,12 +23,13 @@ ALGORITHMS = {
     # the pool at the per-minibatch form's own sample count (1024 per minibatch, a pool of 32768): does the
     # per-minibatch form's 0.70 (pilots_maze, seed 1) survive the cheap draw?
     "fa-opd-adteacher-rollout1024": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout",
-    # next: the same pool with a quarter of the Euler steps (10 of 40), a quarter of its sampling cost
+    # the same pool with a quarter of the Euler steps (10 of 40), a quarter of its sampling cost (run after the fix
+    # that drops the absorbing pair's samples from AD): Maze2d keeps the gain (README "FA-OPD on the six tasks")
     "fa-opd-adteacher-rollout1024-k10": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
                                         "--ad-teacher-steps 10",
-    # next: a quarter of the pool (8192 joint samples per rollout, each minibatch still drawing 1024) with 10 Euler
-    # steps, a sixteenth of the 1024 pool's sampling cost: is it the minibatch's 1024 or the pool's spread that
-    # lifts Maze2d? (run after the fix that drops the absorbing pair's samples from AD)
+    # a quarter of the pool (8192 joint samples per rollout, each minibatch still drawing 1024) with 10 Euler
+    # steps, a sixteenth of the 1024 pool's sampling cost: is it the minibatch's 1024 or the pool's size that
+    # lifts Maze2d? (after the same fix) The pool's size: Maze2d falls back to the default's level
     "fa-opd-adteacher-pool8192-k10": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
                                      "--ad-teacher-pool 8192 --ad-teacher-steps 10",
     # next: the same with β falling linearly from 2 to 0, so that the reward alone (which on Maze2d goes past
