@@ -77,7 +77,10 @@ def test_ppo_expert_writes_demonstrations(tmp_path):
 
 def test_the_shipped_hopper_demonstration_regenerates(tmp_path):
     """The shipped default file's recorded command, in today's flags (README "Shipped datasets"), writes it again
-    from the shipped expert, array for array (fewer episodes: the first is the file's one trajectory)."""
+    from the shipped expert (fewer episodes: the first is the file's one trajectory): array for array on a CPU whose
+    float32 kernels round as the one that wrote it did; on another (an AMD EPYC here: the expert's actions differ
+    in the last bit from step 3, by 1e-3 only from step 109, Hopper's dynamics amplifying it) the same
+    trajectory to 1e-4 for its first 50 steps, the same length and ends, the same return to 0.1 %."""
     sys.path.insert(0, os.path.join(ROOT, "benchmark"))
     from datasets import todays_command
 
@@ -90,8 +93,14 @@ def test_the_shipped_hopper_demonstration_regenerates(tmp_path):
     assert proc.returncode == 0, proc.stderr
     ours = load(str(tmp_path / "demos" / "Hopper-v5.npz"))
     for key in shipped:
-        if key != "metadata":
+        if key == "metadata":
+            continue
+        assert ours[key].shape == shipped[key].shape and ours[key].dtype == shipped[key].dtype, key
+        if key in ("observations", "actions", "next_observations", "rewards"):
+            assert np.allclose(ours[key][:50], shipped[key][:50], rtol=0, atol=1e-4), key
+        else:  # episode starts, terminations, truncations
             assert np.array_equal(ours[key], shipped[key]), key
+    assert np.isclose(ours["rewards"].sum(), shipped["rewards"].sum(), rtol=1e-3)
 
 
 def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
