@@ -77,10 +77,10 @@ def test_ppo_expert_writes_demonstrations(tmp_path):
 
 def test_the_shipped_hopper_demonstration_regenerates(tmp_path):
     """The shipped default file's recorded command, in today's flags (README "Shipped datasets"), writes it again
-    from the shipped expert (fewer episodes: the first is the file's one trajectory): array for array on a CPU whose
-    float32 kernels round as the one that wrote it did; on another (an AMD EPYC here: the expert's actions differ
-    in the last bit from step 3, by 1e-3 only from step 109, Hopper's dynamics amplifying it) the same
-    trajectory to 1e-4 for its first 50 steps, the same length and ends, the same return to 0.1 %."""
+    from the shipped expert (fewer episodes: the first is the file's one trajectory): the same trajectory to 1e-4
+    for its first 50 steps, the same shapes and episode ends, the same return to 0.1 %. Not array for array: that
+    held on the Intel CPUs that wrote the file, but on an AMD EPYC the expert's float32 actions differ in the last
+    bit from step 3 and by 1e-3 from step 109, Hopper's dynamics amplifying it."""
     sys.path.insert(0, os.path.join(ROOT, "benchmark"))
     from datasets import todays_command
 
