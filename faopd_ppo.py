@@ -7,8 +7,10 @@ One conditional flow-matching (FM) teacher v_θ(x_t, t | c) over the joint x = (
 0 agent}, is co-trained with an MLP student π_φ and distils into it through two channels:
   * reward distillation: D = sigmoid((Dist(x|0) − Dist(x|1)) / τ) is trained with BCE (Eq. disc, D) and PPO
     maximises r = log D − log(1 − D) = (Dist(x|0) − Dist(x|1)) / τ (Eq. reward_eq);
-  * action distillation: at every student-visited state the c=1 teacher generates a_G ~ G_θ(· | s, c=1) and
-    the student's PPO loss gets + β · ‖μ_φ(s) − a_G‖² (Eq. policy_obj, on the mean action: README "Deviations").
+  * action distillation: the student's PPO loss gets + β · ‖μ_φ(s) − a_G‖² (Eq. policy_obj, on the mean action),
+    a_G ~ G_θ(· | s, c=1) the c=1 teacher's action; at the states of the teacher's own joint samples (s, a_G) ~
+    G_θ(· | c=1), as the reference code does, by default, or at the student-visited states (`--ad-states
+    student`, the paper's text): README "Deviations".
 Terminations are absorbing states (Kostrikov et al., 2019, "Discriminator-Actor-Critic"): the teacher scores an
 absorbing pair, whose reward the return collects forever after a termination, so neither a task that ends on
 failure nor one that ends on success needs a hand-set sign for its reward. Only the MLP student is deployed.
@@ -224,22 +226,23 @@ class Args:
     ad_reduction: Literal["sum", "mean"] = "mean"
     """`mean` over the action dimensions (the reference's reduction; with the paper's β = 2) or `sum` (the paper's
     ‖·‖², which outweighs PPO on many-dimensional actions: README 'Deviations')"""
-    ad_states: Literal["student", "both", "teacher"] = "student"
-    """where a_G is drawn: `student` (paper: the student-visited states), `both` (DAgger's aggregate: the visited
-    states and as many of the expert's, each minibatch the same number of each), or `teacher` (reference: joint
-    samples of the c=1 teacher, drawn for every minibatch)"""
+    ad_states: Literal["student", "both", "teacher"] = "teacher"
+    """where a_G is drawn: `teacher` (reference: at joint (s, a) samples of the c=1 teacher, states on the
+    demonstrations' support; README 'Deviations'), `student` (paper: the student-visited states), or `both`
+    (DAgger's aggregate: the visited states and as many of the expert's, each minibatch the same number of each)"""
     ad_weighting: Literal["none", "discriminator"] = "none"
     """`none` (paper) or `discriminator`: each state's AD term is weighted by the teacher's own D(s, a_G), detached,
     so that distillation fades where the teacher does not recognise its target as expert-like (off the
     demonstrations' support, where its a | s is no better than chance: README 'FA-OPD on the six tasks')"""
     ad_teacher_samples: int = 1024
     """with --ad-states teacher: joint samples per PPO minibatch"""
-    ad_teacher_steps: int = 40
-    """with --ad-states teacher: Euler steps per joint sample"""
-    ad_teacher_draw: Literal["minibatch", "rollout"] = "minibatch"
-    """with --ad-states teacher: `minibatch` (reference: fresh joint samples for every PPO minibatch, ≈5× the
-    run's cost) or `rollout` (one pool of joint samples per rollout, from which each minibatch draws
-    ad_teacher_samples: update_epochs× fewer teacher passes)"""
+    ad_teacher_steps: int = 10
+    """with --ad-states teacher: Euler steps per joint sample (reference: 40; 10 does as well at a quarter of the
+    cost: README 'Deviations')"""
+    ad_teacher_draw: Literal["minibatch", "rollout"] = "rollout"
+    """with --ad-states teacher: `rollout` (one pool of joint samples per rollout, from which each minibatch draws
+    ad_teacher_samples: update_epochs× fewer teacher passes) or `minibatch` (reference: fresh joint samples for
+    every PPO minibatch, ≈5× the run's cost)"""
     ad_teacher_pool: int = 0
     """with --ad-teacher-draw rollout: joint samples in the pool (0: ad_teacher_samples × num_minibatches, as
     many as the minibatches draw in one epoch)"""
@@ -895,7 +898,8 @@ def check_args(args):
     check_ppo_flags(args)
     check_teacher_flags(args)
     check_unused(args, [(args.beta > 0, "--beta > 0",
-                         "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule ad_weighting"),
+                         "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule ad_weighting "
+                         "ad_teacher_samples ad_teacher_steps ad_teacher_draw ad_teacher_pool"),
                         (args.ad_states == "teacher", "--ad-states teacher",
                          "ad_teacher_samples ad_teacher_steps ad_teacher_draw"),
                         (args.ad_states == "teacher" and args.ad_teacher_draw == "rollout",

@@ -20,16 +20,18 @@ import tempfile
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PPO = "--num-envs 2 --num-steps 64 --num-minibatches 2 --update-epochs 2 --total-timesteps 512 --eval-every 256 " \
       "--eval-episodes 2"
-TEACHER = "--num-samples 8 --fm-num-steps 5 --disc-updates 4"  # explicit: the default changed on evidence
+TEACHER = "--num-samples 8 --disc-updates 4"  # explicit: the default changed on evidence
 BC = "--num-gradient-steps 2000 --eval-every 1000 --eval-episodes 2"
 COMMANDS = {
     "ppo.py": PPO,
-    "faopd_ppo.py": f"{PPO} {TEACHER}",
+    "faopd_ppo.py --ad-states student": f"{PPO} {TEACHER} --fm-num-steps 5",  # the paper's AD states
+    "faopd_ppo.py --ad-states teacher": f"{PPO} {TEACHER} --ad-teacher-draw rollout --ad-teacher-steps 10 "
+                                        "--ad-teacher-samples 64",  # explicit: the default since the AD pilots
     "gail_ppo.py": f"{PPO} --disc-epochs 1",
     "gail_ppo.py --variant airl": f"{PPO} --disc-epochs 1",
     "drail_ppo.py": f"{PPO} --disc-epochs 1 --num-samples 1",
     "fpo.py": f"{PPO} --reward fa-opd --num-samples 8 --disc-updates 4",  # no action distillation: no K
-    "fm_ppo.py": f"{PPO} --reward fa-opd --beta 2 {TEACHER}",  # FM-PPO + AD: K reaches the targets
+    "fm_ppo.py": f"{PPO} --reward fa-opd --beta 2 {TEACHER} --fm-num-steps 5",  # FM-PPO + AD: K reaches the targets
     "bc_flow.py": BC,
     "bc_diffusion.py": BC,
 }

@@ -24,7 +24,8 @@ BANDIT = ["--env-id", "fake_envs:ContextualBandit-v0", "--num-envs", "16", "--nu
           "--hidden-size", "64", "--num-threads", "1"]
 
 # Fast teacher/discriminator settings per script, for tests where only the plumbing matters.
-FAST = {"faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--disc-updates", "2"],
+FAST = {"faopd_ppo.py": ["--num-samples", "8", "--ad-teacher-samples", "64", "--ad-teacher-steps", "2",
+                        "--disc-updates", "2"],
         "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"],
         "fpo.py": ["--reward", "fa-opd", "--num-samples", "8", "--disc-updates", "2"]}
 

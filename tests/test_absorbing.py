@@ -11,7 +11,7 @@ import pytest
 from conftest import ROOT, TINY, run_dirs, run_script, scalar_series
 
 CASES = {  # script: flags that keep its teacher/discriminator cheap; no offset, so r_abs is the clipped logit
-    "faopd_ppo.py": ["--num-samples", "8", "--fm-num-steps", "5", "--reward-offset", "0"],
+    "faopd_ppo.py": ["--num-samples", "8", "--ad-teacher-samples", "64", "--ad-teacher-steps", "2", "--reward-offset", "0"],
     "gail_ppo.py": ["--variant", "gail", "--disc-epochs", "20", "--reward-offset", "0"],
     "drail_ppo.py": ["--disc-epochs", "20", "--num-samples", "4", "--disc-lr", "1e-3", "--reward-offset", "0"],
 }

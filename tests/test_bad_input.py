@@ -26,17 +26,18 @@ FAOPD_CASES = [
     (["--num-minibatches", "3"], "error: --num-minibatches 3 does not divide the batch"),  # a last minibatch of 1
     (["--env-kwargs", '{"render_mode": "human"}'], "error: --env-kwargs sets render_mode"),  # pygame's, mid-run
     # A flag this run would not read (was taken and ignored):
-    (["--beta", "0", "--fm-num-steps", "5"], "error: --fm-num-steps has no effect unless --beta > 0"),
-    (["--ad-teacher-samples", "7"], "error: --ad-teacher-samples has no effect unless --ad-states teacher"),
-    (["--ad-teacher-draw", "rollout"], "error: --ad-teacher-draw has no effect unless --ad-states teacher"),
-    (["--ad-states", "teacher", "--ad-teacher-pool", "4096"],
+    (["--beta", "0", "--ad-teacher-steps", "5"], "error: --ad-teacher-steps has no effect unless --beta > 0"),
+    (["--ad-states", "student", "--ad-teacher-samples", "7"],
+     "error: --ad-teacher-samples has no effect unless --ad-states teacher"),
+    (["--ad-states", "both", "--ad-teacher-draw", "rollout"],
+     "error: --ad-teacher-draw has no effect unless --ad-states teacher"),
+    (["--ad-teacher-draw", "minibatch", "--ad-teacher-pool", "4096"],
      "error: --ad-teacher-pool has no effect unless --ad-states teacher --ad-teacher-draw rollout"),
-    (["--ad-states", "teacher", "--ad-teacher-draw", "rollout", "--ad-teacher-pool", "-1"],
-     "error: --ad-teacher-pool is -1; it must be ≥ 0"),
-    (["--ad-states", "teacher", "--ad-weighting", "discriminator"],
-     "error: --ad-weighting has no effect unless --ad-states student or both"),
-    (["--ad-states", "teacher", "--ad-sampler", "inpaint"],  # was taken and not read
+    (["--ad-teacher-pool", "-1"], "error: --ad-teacher-pool is -1; it must be ≥ 0"),
+    (["--ad-weighting", "discriminator"], "error: --ad-weighting has no effect unless --ad-states student or both"),
+    (["--ad-sampler", "inpaint"],  # was taken and not read
      "error: --ad-sampler has no effect unless --ad-states student or both"),
+    (["--fm-num-steps", "5"], "error: --fm-num-steps has no effect unless --ad-states student or both"),
     (["--teacher-arch", "resnet", "--discrim-depth", "6"],  # the resnet has 3 blocks: was taken and not read
      "error: --discrim-depth has no effect unless --teacher-arch mlp"),
     (["--env-kwargs", '{"frame_skip": 0}'],  # was a ZeroDivisionError traceback

@@ -100,7 +100,8 @@ def run_runner(grid_path, workdir, *extra, timeout=400):
 def test_resume_after_killed_run(tmp_path, hopper_demo):
     """Kill the runner while its run is in flight; the next invocation resumes it from its checkpoint (not from
     scratch), finishes it, and a third invocation finds nothing to do."""
-    flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --fm-num-steps 4 --num-samples 4 --disc-updates 1 --eval-every 0"
+    flags = (f"{TINY_FLAGS} --demo-path {hopper_demo} --ad-teacher-samples 64 --ad-teacher-steps 2 --num-samples 4 "
+             "--disc-updates 1 --eval-every 0")
     grid = write_grid(tmp_path / "g.py", "resume", {"fa-opd": f"faopd_ppo.py {flags}"},
                       {"Hopper-v5": {"steps": 128 * 40}}, [1])
     proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir",
@@ -136,7 +137,8 @@ def test_resume_after_killed_run(tmp_path, hopper_demo):
 def test_a_killed_runner_takes_its_runs_with_it(tmp_path, hopper_demo):
     """SIGKILL to the runner alone (no handler runs in it): its run gets SIGTERM, checkpoints, exits, and leaves
     its folder to the next invocation instead of going on as an orphan."""
-    flags = f"{TINY_FLAGS} --demo-path {hopper_demo} --fm-num-steps 4 --num-samples 4 --disc-updates 1 --eval-every 0"
+    flags = (f"{TINY_FLAGS} --demo-path {hopper_demo} --ad-teacher-samples 64 --ad-teacher-steps 2 --num-samples 4 "
+             "--disc-updates 1 --eval-every 0")
     grid = write_grid(tmp_path / "g.py", "orphan", {"fa-opd": f"faopd_ppo.py {flags}"},
                       {"Hopper-v5": {"steps": 128 * 400}}, [1])
     proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir",

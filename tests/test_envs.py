@@ -172,7 +172,8 @@ def test_faopd_starts_on_each_task_with_its_shipped_demonstrations(tmp_path, env
     """`faopd_ppo.py --env-id <task>` runs a tiny budget on the task's default dataset (demos/{env}.npz)."""
     demo = os.path.join(ROOT, "demos", env_id.replace(":", "_") + ".npz")
     proc = run_script("faopd_ppo.py", "--env-id", env_id, "--demo-path", demo, *TINY, "--num-samples", "4",
-                      "--fm-num-steps", "4", "--disc-updates", "1", "--total-timesteps", "128", "--eval-every", "0",
+                      "--ad-teacher-samples", "64", "--ad-teacher-steps", "2", "--disc-updates", "1",
+                      "--total-timesteps", "128", "--eval-every", "0",
                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)

@@ -10,7 +10,8 @@ import torch
 
 from conftest import TINY, last_line, run_dirs, run_script, scalar_series, write_random_demos
 
-FAST_TEACHER = ["--num-samples", "8", "--fm-num-steps", "5"]
+FAST_TEACHER = ["--num-samples", "8", "--ad-teacher-samples", "64", "--ad-teacher-steps", "2"]  # the default AD
+FAST_STUDENT = ["--num-samples", "8", "--ad-states", "student", "--fm-num-steps", "5"]  # AD at visited states
 
 
 def test_hopper_end_to_end_writes_logs_model_and_reloads(tmp_path, hopper_demo):
@@ -116,44 +117,39 @@ def test_unknown_env_id(tmp_path):
 
 def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     """Each AD variant flag changes what the student is distilled on (same seed, same budget): the AD loss of
-    every variant is finite and differs from the default's."""
-    common = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "256",
-              "--eval-every", "0", "--eval-episodes", "1"]
+    every variant is finite and differs from the default's (the teacher's joint samples, a pool per rollout)."""
+    common = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, "--num-samples", "8",
+              "--total-timesteps", "256", "--eval-every", "0", "--eval-episodes", "1"]
+    teacher = ["--ad-teacher-samples", "512", "--ad-teacher-steps", "5"]
+    student = ["--ad-states", "student", "--fm-num-steps", "5"]
     series = {}
-    for name, flags in {"default": [], "both": ["--ad-states", "both"], "inpaint": ["--ad-sampler", "inpaint"],
-                        "sample": ["--ad-action", "sample"], "sum": ["--ad-reduction", "sum"],
-                        "teacher": ["--ad-states", "teacher", "--ad-teacher-samples", "512"],
-                        "teacher-rollout": ["--ad-states", "teacher", "--ad-teacher-samples", "512",
-                                            "--ad-teacher-draw", "rollout"],
-                        "teacher-pool": ["--ad-states", "teacher", "--ad-teacher-samples", "512",
-                                         "--ad-teacher-draw", "rollout", "--ad-teacher-pool", "768"]}.items():
+    for name, flags in {"default": teacher, "teacher-minibatch": teacher + ["--ad-teacher-draw", "minibatch"],
+                        "teacher-pool": teacher + ["--ad-teacher-pool", "768"],
+                        "sample": teacher + ["--ad-action", "sample"], "sum": teacher + ["--ad-reduction", "sum"],
+                        "student": student, "both": ["--ad-states", "both", "--fm-num-steps", "5"],
+                        "inpaint": student + ["--ad-sampler", "inpaint"]}.items():
         cwd = tmp_path / name
         cwd.mkdir()
-        if name.startswith("teacher"):  # --fm-num-steps (the student-state targets' K) is not read there: refused
-            flags = flags + ["--ad-teacher-steps", "5"]
-            k = common.index("--fm-num-steps")
-            run_common = common[:k] + common[k + 2:]
-        else:
-            run_common = common
-        proc = run_script("faopd_ppo.py", *run_common, *flags, cwd=cwd)
+        proc = run_script("faopd_ppo.py", *common, *flags, cwd=cwd)
         assert proc.returncode == 0, (name, proc.stderr)
         (run_dir,) = run_dirs(cwd)
         series[name] = [round(v, 6) for v in scalar_series(run_dir, "losses/action_distillation")]
         assert series[name] and np.isfinite(series[name]).all(), name
         # The teacher's samples of the absorbing pair (the random demos' falls make one) are not distilled:
-        # an untrained teacher flags some, and only the others are kept (512 per minibatch; the pool: × 2
-        # minibatches, or --ad-teacher-pool).
+        # an untrained teacher flags some, and only the others are kept (the pool: 512 × 2 minibatches, or
+        # --ad-teacher-pool; per minibatch: 512).
         dropped = scalar_series(run_dir, "teacher/ad_absorbing_fraction")
         kept = scalar_series(run_dir, "teacher/ad_samples_kept")
-        if name.startswith("teacher"):
-            drawn = {"teacher": 512, "teacher-rollout": 1024, "teacher-pool": 768}[name]
-            assert dropped and 0 < dropped[0] < 0.5 and kept[0] == pytest.approx(drawn * (1 - dropped[0])), name
-        else:
+        if name in ("student", "both", "inpaint"):
             assert not dropped and not kept, name
+        else:
+            drawn = {"teacher-minibatch": 512, "teacher-pool": 768}.get(name, 1024)
+            assert dropped and 0 < dropped[0] < 0.5 and kept[0] == pytest.approx(drawn * (1 - dropped[0])), name
     for name, values in series.items():
         if name != "default":
             assert values != series["default"], name
-    assert series["teacher-rollout"] != series["teacher"] and series["teacher-pool"] != series["teacher-rollout"]
+    assert series["both"] != series["student"] and series["inpaint"] != series["student"]
+    assert series["teacher-pool"] != series["teacher-minibatch"]
 
 
 def test_observation_statistics_freeze_after_their_fraction_of_the_budget(tmp_path, hopper_demo):
@@ -200,7 +196,7 @@ def test_discriminator_weighted_action_distillation(tmp_path, hopper_demo):
     for weighting in ("none", "discriminator"):
         cwd = tmp_path / weighting
         cwd.mkdir()
-        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_STUDENT,
                           "--total-timesteps", "256", "--eval-every", "0", "--eval-episodes", "1",
                           "--update-epochs", "1", "--num-minibatches", "1", "--ad-weighting", weighting, cwd=cwd)
         assert proc.returncode == 0, proc.stderr
@@ -220,7 +216,7 @@ def test_resume_follows_a_moved_demo_file_and_refuses_a_flag_newer_than_the_run(
     from faopd_ppo import state_digest
 
     shutil.copy(hopper_demo, tmp_path / "demo.npz")
-    common = ["--env-id", "Hopper-v5", *TINY, *FAST_TEACHER, "--eval-every", "0"]
+    common = ["--env-id", "Hopper-v5", *TINY, *FAST_STUDENT, "--eval-every", "0"]
     proc = run_script("faopd_ppo.py", *common, "--demo-path", "demo.npz", "--total-timesteps", "128", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)

@@ -9,7 +9,7 @@ STUDY = "cpu"
 SEEDS = [1, 2, 3]
 TASKS = {"Hopper-v5": {"steps": 999_424, "gradient_steps": 50_000}}  # 244 iterations of 32 × 128 steps
 ALGORITHMS = {
-    "fa-opd": "faopd_ppo.py",
+    "fa-opd": "faopd_ppo.py --ad-states student",
     "gail": "gail_ppo.py --variant gail",
     "vail": "gail_ppo.py --variant vail",
     "wail": "gail_ppo.py --variant wail",

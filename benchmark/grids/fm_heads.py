@@ -20,6 +20,6 @@ ALGORITHMS = {
     "ppo_true-reward": "ppo.py",
     # the same command as faopd6's Maze2d `fa-opd` runs, whose seeds 1-3 are copied in (their final.json still says
     # the exp-name they were made under)
-    "fa-opd": "faopd_ppo.py",
+    "fa-opd": "faopd_ppo.py --ad-states student",
 }
 COMMON = "--eval-every 50000 --eval-episodes 50"

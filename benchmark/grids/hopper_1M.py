@@ -10,5 +10,5 @@ the same setting with today's code.
 STUDY = "hopper_1M"
 SEEDS = [1, 2, 3]
 TASKS = {"Hopper-v5": {"steps": 999_424}}
-ALGORITHMS = {"fa-opd-lr1e-4": "faopd_ppo.py --learning-rate 1e-4"}
+ALGORITHMS = {"fa-opd-lr1e-4": "faopd_ppo.py --ad-states student --learning-rate 1e-4"}
 COMMON = "--eval-every 50000 --eval-episodes 10"

@@ -19,10 +19,11 @@ TASKS = {  # as in faopd6
     "faopd_envs:HandRotate-v0": {"steps": 299_008, "flags": "--eval-episodes 50"},
 }
 ALGORITHMS = {
-    "fa-opd-adteacher-rollout": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout --ad-teacher-samples 128",
+    "fa-opd-adteacher-rollout": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout --ad-teacher-samples 128 "
+                                "--ad-teacher-steps 40",
     # the pool at the per-minibatch form's own sample count (1024 per minibatch, a pool of 32768): does the
     # per-minibatch form's 0.70 (pilots_maze, seed 1) survive the cheap draw?
-    "fa-opd-adteacher-rollout1024": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout",
+    "fa-opd-adteacher-rollout1024": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout --ad-teacher-steps 40",
     # the same pool with a quarter of the Euler steps (10 of 40), a quarter of its sampling cost (run after the fix
     # that drops the absorbing pair's samples from AD): Maze2d keeps the gain (README "FA-OPD on the six tasks")
     "fa-opd-adteacher-rollout1024-k10": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
@@ -35,6 +36,6 @@ ALGORITHMS = {
     # next: the same with β falling linearly from 2 to 0, so that the reward alone (which on Maze2d goes past
     # cloning: β = 0 ends at 0.78 / 0.82) shapes the end of the run
     "fa-opd-adteacher-rollout-betalinear": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout "
-                                           "--ad-teacher-samples 128 --beta-schedule linear",
+                                           "--ad-teacher-samples 128 --ad-teacher-steps 40 --beta-schedule linear",
 }
 COMMON = "--eval-every 50000"

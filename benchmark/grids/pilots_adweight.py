@@ -19,5 +19,5 @@ TASKS = {  # as in faopd6
     "faopd_envs:HandRotate-v0": {"steps": 299_008, "flags": "--eval-episodes 50"},
     "Hopper-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
 }
-ALGORITHMS = {"fa-opd-adweight": "faopd_ppo.py --ad-weighting discriminator"}
+ALGORITHMS = {"fa-opd-adweight": "faopd_ppo.py --ad-states student --ad-weighting discriminator"}
 COMMON = "--eval-every 50000"

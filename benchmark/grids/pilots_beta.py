@@ -16,6 +16,6 @@ TASKS = {  # as in faopd6
 }
 ALGORITHMS = {
     "fa-opd-beta0": "faopd_ppo.py --beta 0",
-    "fa-opd-betalinear": "faopd_ppo.py --beta-schedule linear",
+    "fa-opd-betalinear": "faopd_ppo.py --ad-states student --beta-schedule linear",
 }
 COMMON = "--eval-every 50000"

@@ -13,12 +13,12 @@ STUDY = "pilots_maze"
 SEEDS = [1, 2]
 TASKS = {"faopd_envs:Maze2d-v0": {"steps": 499_712, "flags": "--eval-episodes 50"}}  # as in faopd6
 ALGORITHMS = {
-    "fa-opd-beta0.5": "faopd_ppo.py --beta 0.5",
+    "fa-opd-beta0.5": "faopd_ppo.py --ad-states student --beta 0.5",
     "fa-opd-beta0": "faopd_ppo.py --beta 0",
-    "fa-opd-beta5": "faopd_ppo.py --beta 5",
-    "fa-opd-betalinear": "faopd_ppo.py --beta-schedule linear",
+    "fa-opd-beta5": "faopd_ppo.py --ad-states student --beta 5",
+    "fa-opd-betalinear": "faopd_ppo.py --ad-states student --beta-schedule linear",
     # the reference code's AD: on joint (s, a) samples of the c=1 teacher, i.e. on the demonstrations' support
     # only, where its targets are good (0.28 RMS at the expert's states, chance at the student's)
-    "fa-opd-adteacher": "faopd_ppo.py --ad-states teacher",
+    "fa-opd-adteacher": "faopd_ppo.py --ad-states teacher --ad-teacher-draw minibatch --ad-teacher-steps 40",
 }
 COMMON = "--eval-every 50000"

@@ -17,6 +17,6 @@ TASKS = {                                           # the faopd6 budgets and eva
     "Walker2d-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
 }
 ALGORITHMS = {
-    "fa-opd-du30": "faopd_ppo.py --disc-updates 30",
+    "fa-opd-du30": "faopd_ppo.py --ad-states student --disc-updates 30",
 }
 COMMON = "--eval-every 50000"

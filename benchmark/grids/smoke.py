@@ -11,7 +11,7 @@ TASKS = {task: {"steps": 4096, "gradient_steps": 200} for task in (
     "Hopper-v5", "Walker2d-v5", "faopd_envs:Maze2d-v0", "faopd_envs:FetchPick-v0", "faopd_envs:HandRotate-v0",
     "faopd_envs:AntGoal-v0")}
 ALGORITHMS = {
-    "fa-opd": "faopd_ppo.py --fm-num-steps 10 --num-samples 10 --disc-updates 4",
+    "fa-opd": "faopd_ppo.py --ad-states student --fm-num-steps 10 --num-samples 10 --disc-updates 4",
     "gail": "gail_ppo.py --variant gail",
     "vail": "gail_ppo.py --variant vail",
     "wail": "gail_ppo.py --variant wail",

@@ -12,8 +12,8 @@ SEEDS = [1]
 TASKS = {"Hopper-v5": {"steps": 131_072}}
 ALGORITHMS = {
     "ppo-true-reward": "ppo.py",
-    "fa-opd": "faopd_ppo.py",
-    "fa-opd-du30": "faopd_ppo.py --disc-updates 30",  # the weaker teacher of `pilots_teacher`
+    "fa-opd": "faopd_ppo.py --ad-states student",
+    "fa-opd-du30": "faopd_ppo.py --ad-states student --disc-updates 30",  # the weaker teacher of `pilots_teacher`
     "gail": "gail_ppo.py --variant gail",
     "vail": "gail_ppo.py --variant vail",
     "wail": "gail_ppo.py --variant wail",

@@ -15,8 +15,8 @@ SEEDS = [1]
 TASKS = {"Hopper-v5": {"steps": 262_144}}
 ALGORITHMS = {
     "ppo-true-reward": "ppo.py",
-    "fa-opd": "faopd_ppo.py",
-    "fa-opd-paper-schedule": "faopd_ppo.py --disc-updates 8 --disc-batch-size 128",
+    "fa-opd": "faopd_ppo.py --ad-states student",
+    "fa-opd-paper-schedule": "faopd_ppo.py --ad-states student --disc-updates 8 --disc-batch-size 128",
 }
 COMMON = "--eval-every 0 --eval-episodes 2"
 REPORT_SECTIONS = ("runs",)
