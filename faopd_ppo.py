@@ -210,7 +210,8 @@ class Args:
     # <<< shared: args-teacher
     # --- action distillation ---------------------------------------------------------------------------
     fm_num_steps: int = 100
-    """K: Euler steps of FM generation (the action targets of action distillation)"""
+    """K: Euler steps of FM generation of the action targets at the visited states (--ad-states student or both;
+    paper: 100)"""
     beta: float = 2.0
     """β: weight of the action-distillation MSE (paper: 2)"""
     beta_schedule: Literal["constant", "linear"] = "constant"
@@ -235,7 +236,7 @@ class Args:
     so that distillation fades where the teacher does not recognise its target as expert-like (off the
     demonstrations' support, where its a | s is no better than chance: README 'FA-OPD on the six tasks')"""
     ad_teacher_samples: int = 1024
-    """with --ad-states teacher: joint samples per PPO minibatch"""
+    """with --ad-states teacher: joint samples per PPO minibatch (reference: 1024)"""
     ad_teacher_steps: int = 10
     """with --ad-states teacher: Euler steps per joint sample (reference: 40; 10 does as well at a quarter of the
     cost: README 'Deviations')"""
