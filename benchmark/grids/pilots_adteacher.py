@@ -17,6 +17,7 @@ TASKS = {  # as in faopd6
     "Walker2d-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
     "Hopper-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
     "faopd_envs:HandRotate-v0": {"steps": 299_008, "flags": "--eval-episodes 50"},
+    "faopd_envs:FetchPick-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
 }
 ALGORITHMS = {
     "fa-opd-adteacher-rollout": "faopd_ppo.py --ad-states teacher --ad-teacher-draw rollout --ad-teacher-samples 128",
