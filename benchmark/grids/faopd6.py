@@ -19,9 +19,13 @@ TASKS = {
     "faopd_envs:AntGoal-v0": dict(GOAL, steps=499_712),
 }
 ALGORITHMS = {
-    # seeds 1-2 on Hopper, Walker2d, Maze2d and Hand-rotate are pilots_teacher's `fa-opd-du30` runs, copied: the same
-    # command (the default is --disc-updates 30 since then), the exp-name in their final.json aside
+    # seeds 1-2 on Hopper, Walker2d, Maze2d, Hand-rotate and seed 1 on Fetch-pick are pilots_adteacher's
+    # `fa-opd-adteacher-rollout1024-k10` runs, copied: the same command (AD at the teacher's joint samples, a pool
+    # of 32768 per rollout, 10 Euler steps, is the default since then), the exp-name in their final.json aside
     "fa-opd": "faopd_ppo.py",
+    # the earlier default, AD at the student-visited states (README "FA-OPD on the six tasks"): made as `fa-opd`
+    # when that was the default (seeds 1-2 on four tasks are pilots_teacher's `fa-opd-du30`), kept for the comparison
+    "fa-opd-adstudent": "faopd_ppo.py --ad-states student",
     # the earlier default, 150 teacher steps per update (README "Teacher strength"): made as `fa-opd` when 150 was
     # the default (their final.json says so), kept for the comparison
     "fa-opd-du150": "faopd_ppo.py --disc-updates 150",
