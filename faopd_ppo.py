@@ -238,8 +238,8 @@ class Args:
     ad_teacher_samples: int = 1024
     """with --ad-states teacher: joint samples per PPO minibatch (reference: 1024)"""
     ad_teacher_steps: int = 10
-    """with --ad-states teacher: Euler steps per joint sample (reference: 40; 10 does as well at a quarter of the
-    cost: README 'Deviations')"""
+    """with --ad-states teacher: Euler steps per joint sample (reference: 40; 10 did nearly as well on Maze2d, at a
+    quarter of the cost: README 'Deviations')"""
     ad_teacher_draw: Literal["minibatch", "rollout"] = "rollout"
     """with --ad-states teacher: `rollout` (one pool of joint samples per rollout, from which each minibatch draws
     ad_teacher_samples: update_epochs× fewer teacher passes) or `minibatch` (reference: fresh joint samples for
