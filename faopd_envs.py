@@ -236,13 +236,18 @@ class AntGoal(gym.Wrapper):
 
     `expert_reward=True` is for training an expert (`ppo.py`), not the task: Ant-v5's own reward with its
     forward velocity replaced by the velocity towards the goal (progress / dt, plus its healthy reward, minus its
-    control and contact costs), and the episode ends when the torso leaves Ant-v5's healthy height."""
+    control and contact costs; `expert_ctrl_cost` is its control cost's weight, Ant-v5's 0.5 by default), and the
+    episode ends when the torso leaves Ant-v5's healthy height."""
 
     radius, success_radius = 5.0, 0.5
 
-    def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, expert_reward=False, render_mode=None):
+    def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, expert_reward=False, expert_ctrl_cost=0.5,
+                 render_mode=None):
         check_ratios(init_noise_ratio, goal_noise_ratio)
+        if not (isinstance(expert_ctrl_cost, (int, float)) and expert_ctrl_cost >= 0):
+            raise ValueError(f"expert_ctrl_cost is {expert_ctrl_cost!r}; it must be a number ≥ 0")
         super().__init__(gym.make("Ant-v5", terminate_when_unhealthy=bool(expert_reward),
+                                  ctrl_cost_weight=float(expert_ctrl_cost),
                                   include_cfrc_ext_in_observation=False,
                                   exclude_current_positions_from_observation=False,
                                   reset_noise_scale=0.1 * init_noise_ratio, render_mode=render_mode,
