@@ -18,8 +18,10 @@ ALGORITHMS = {
     "fm-ppo-ad_fa-opd": "fm_ppo.py --reward fa-opd --beta 2",
     "fpo_fa-opd": "fpo.py --reward fa-opd",
     "ppo_true-reward": "ppo.py",
-    # the same command as faopd6's Maze2d `fa-opd` runs, whose seeds 1-3 are copied in (their final.json still says
-    # the exp-name they were made under)
+    # action targets at the student's states, as fm_ppo.py's AD draws them, so that FM-PPO + AD and FA-OPD differ
+    # in the policy head only: the command of faopd6's Maze2d `fa-opd-adstudent` runs (FA-OPD's default before
+    # --ad-states teacher), whose seeds 1-3 are copied in (their final.json still says the exp-name they were made
+    # under)
     "fa-opd": "faopd_ppo.py --ad-states student",
 }
 COMMON = "--eval-every 50000 --eval-episodes 50"
