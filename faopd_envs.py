@@ -246,6 +246,8 @@ class AntGoal(gym.Wrapper):
         check_ratios(init_noise_ratio, goal_noise_ratio)
         if not (isinstance(expert_ctrl_cost, (int, float)) and expert_ctrl_cost >= 0):
             raise ValueError(f"expert_ctrl_cost is {expert_ctrl_cost!r}; it must be a number ≥ 0")
+        if expert_ctrl_cost != 0.5 and not expert_reward:  # the task's reward is progress alone: it would go unread
+            raise ValueError("expert_ctrl_cost weighs expert_reward's control cost; set expert_reward too")
         super().__init__(gym.make("Ant-v5", terminate_when_unhealthy=bool(expert_reward),
                                   ctrl_cost_weight=float(expert_ctrl_cost),
                                   include_cfrc_ext_in_observation=False,

@@ -147,6 +147,14 @@ def test_ant_expert_reward_is_ant_v5s_with_the_velocity_towards_the_goal_and_end
     assert not terminated and abs(reward) < 0.5
 
 
+@pytest.mark.parametrize("kwargs", [dict(expert_reward=True, expert_ctrl_cost=-0.1),
+                                    dict(expert_reward=True, expert_ctrl_cost="0.05"),
+                                    dict(expert_ctrl_cost=0.05)])  # the task's own reward would never read it
+def test_ant_expert_ctrl_cost_refuses_what_no_run_can_use(kwargs):
+    with pytest.raises(ValueError, match="expert_ctrl_cost"):
+        gym.make("faopd_envs:AntGoal-v0", **kwargs)
+
+
 def initial_spread(env_id, ratio, n=25):
     """Std over resets of the quantity each task randomises initially (both noise ratios set to `ratio`)."""
     env = gym.make(env_id, init_noise_ratio=ratio, goal_noise_ratio=ratio)
