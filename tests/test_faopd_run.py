@@ -145,6 +145,10 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
         else:
             drawn = {"teacher-minibatch": 512, "teacher-pool": 768}.get(name, 1024)
             assert dropped and 0 < dropped[0] < 0.5 and kept[0] == pytest.approx(drawn * (1 - dropped[0])), name
+    # The targets are the teacher's actions, of the demonstrations' size, where the untrained student's mean action
+    # is ≈ 0 (its last layer starts at std 0.01): its first AD loss is their mean square, not the ≈ 1e-4 of a
+    # student distilled on anything near its own output.
+    assert min(values[0] for values in series.values()) > 0.01, series
     for name, values in series.items():
         if name != "default":
             assert values != series["default"], name
