@@ -1,4 +1,5 @@
-"""What the scripts are for, checked from outside: the learned reward is what PPO optimises, success is
+"""What the scripts are for, checked from outside: the learned reward is what PPO optimises, a termination
+collects the absorbing reward for ever, success is
 recorded, every GAIL variant is a different method, and bc_flow's K is the number of Euler steps it takes."""
 
 import csv
@@ -22,6 +23,22 @@ def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, scri
     assert max(scalar_series(folder, "charts/episodic_return")) == 0.0  # the true reward, for the record
     assert min(scalar_series(folder, "teacher/reward_mean")) > 0.5
     assert min(scalar_series(folder, "losses/value_loss")) > 1.0
+
+
+@pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"])
+def test_a_termination_collects_the_absorbing_reward_for_ever(tmp_path, fake_env_demos, script):
+    """InstantSuccess ends every episode, the expert's and the student's, by termination on its first step, so the
+    absorbing pair is as common on both sides and scores near the offset (r_abs > 1). Each return is then
+    r + γ·r_abs/(1 − γ) (DAC), ≈ 99·r_abs at γ = 0.99: the barely trained critic's value loss is of order
+    (99·r_abs)²/2. Were r_abs collected once (γ·r_abs), it would be of order r_abs²."""
+    env_id = "fake_envs:InstantSuccess-v0"
+    proc = run_script(script, "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY, *FAST[script],
+                      "--total-timesteps", "256", "--eval-every", "0", "--eval-episodes", "1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (folder,) = run_dirs(tmp_path)
+    r_abs, value_loss = scalar_series(folder, "teacher/reward_absorbing")[0], scalar_series(folder, "losses/value_loss")
+    assert r_abs > 1.0
+    assert value_loss[0] > 0.1 * 0.5 * (0.99 * r_abs / (1 - 0.99)) ** 2, (r_abs, value_loss)
 
 
 @pytest.mark.parametrize("env_id,length", [("fake_envs:InstantSuccess-v0", "1.0000"),
