@@ -5,7 +5,8 @@ InstantSuccess-v0, whose every episode succeeds at its first step (and ends ther
 reports success at its third step only and runs on (as gymnasium-robotics' own ids report is_success);
 Uninspectable-v0, a ZeroReward whose constructor `inspect.signature` cannot read;
 ContextualBandit-v0, one step per episode: a context c ~ U[−1, 1]², reward −‖a − c/2‖² (a policy head that learns
-reaches ≈ 0 from the untrained ≈ −0.17)."""
+reaches ≈ 0 from the untrained ≈ −0.17); Endless-v0, reward 1 at every step, one constant observation, cut by a
+4-step time limit and never terminated (its value, bootstrapped across the cuts, is 1/(1 − γ))."""
 
 import gymnasium as gym
 import numpy as np
@@ -89,3 +90,19 @@ class ContextualBandit(gym.Env):
 
 if "ContextualBandit-v0" not in gym.registry:
     gym.register("ContextualBandit-v0", entry_point=ContextualBandit, max_episode_steps=1)
+
+
+class Endless(gym.Env):
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(2), {}
+
+    def step(self, action):
+        return np.zeros(2), 1.0, False, False, {}
+
+
+if "Endless-v0" not in gym.registry:
+    gym.register("Endless-v0", entry_point=Endless, max_episode_steps=4)

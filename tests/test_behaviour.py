@@ -1,5 +1,6 @@
 """What the scripts are for, checked from outside: the learned reward is what PPO optimises, a termination
-collects the absorbing reward for ever, success is recorded, every GAIL variant is a different method, and
+collects the absorbing reward for ever, a time-limit cut bootstraps, success is recorded, every GAIL variant is a
+different method, and
 bc_flow's K is the number of Euler steps it takes."""
 
 import csv
@@ -39,6 +40,27 @@ def test_a_termination_collects_the_absorbing_reward_for_ever(tmp_path, fake_env
     r_abs, value_loss = scalar_series(folder, "teacher/reward_absorbing")[0], scalar_series(folder, "losses/value_loss")
     assert r_abs > 1.0
     assert value_loss[0] > 0.1 * 0.5 * (0.99 * r_abs / (1 - 0.99)) ** 2, (r_abs, value_loss)
+
+
+def test_a_time_limit_cut_bootstraps_and_a_termination_does_not(tmp_path, fake_env_demos):
+    """Endless pays 1 per step and is only ever cut by its 4-step time limit: bootstrapping across the cuts, its
+    value climbs towards 1/(1 − γ) = 100; treated as terminal (`--timeout-terminal`), it stays at the 4-step return's
+    mean, ≤ 4. The critic is read from the saved model by hand (its observation is constant 0, so normalised 0)."""
+    fake_env_demos("fake_envs:Endless-v0")  # (tests/ on PYTHONPATH)
+    values = {}
+    for name, extra in (("bootstrap", []), ("terminal", ["--timeout-terminal"])):
+        cwd = tmp_path / name
+        cwd.mkdir()
+        proc = run_script("ppo.py", "--env-id", "fake_envs:Endless-v0", "--no-reward-norm", "--num-envs", "2",
+                          "--num-steps", "64", "--num-minibatches", "2", "--total-timesteps", "2560", "--eval-every",
+                          "0", "--eval-episodes", "1", "--save-model", "--hidden-size", "16", "--learning-rate",
+                          "0.01", "--no-anneal-lr", *extra, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (folder,) = run_dirs(cwd)
+        w = torch.load(os.path.join(folder, "ppo.cleanrl_model"), weights_only=False)["agent"]
+        h = torch.tanh(w["critic.2.weight"] @ torch.tanh(w["critic.0.bias"]) + w["critic.2.bias"])
+        values[name] = float(w["critic.4.weight"] @ h + w["critic.4.bias"])
+    assert values["bootstrap"] > 10 and values["terminal"] < 4, values
 
 
 @pytest.mark.parametrize("env_id,length", [("fake_envs:InstantSuccess-v0", "1.0000"),
