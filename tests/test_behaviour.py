@@ -1,7 +1,6 @@
 """What the scripts are for, checked from outside: the learned reward is what PPO optimises, a termination
 collects the absorbing reward for ever, a time-limit cut bootstraps, success is recorded, every GAIL variant is a
-different method, and
-bc_flow's K is the number of Euler steps it takes."""
+different method, and bc_flow's K is the number of Euler steps it takes."""
 
 import csv
 import os
