@@ -6,7 +6,8 @@ reports success at its third step only and runs on (as gymnasium-robotics' own i
 Uninspectable-v0, a ZeroReward whose constructor `inspect.signature` cannot read;
 ContextualBandit-v0, one step per episode: a context c ~ U[−1, 1]², reward −‖a − c/2‖² (a policy head that learns
 reaches ≈ 0 from the untrained ≈ −0.17); Endless-v0, reward 1 at every step, one constant observation, cut by a
-4-step time limit and never terminated (its value, bootstrapped across the cuts, is 1/(1 − γ))."""
+4-step time limit and never terminated (its value, bootstrapped across the cuts, is 1/(1 − γ)); Ending-v0, the same
+but terminated at its first step (its value: that step's reward, 1)."""
 
 import gymnasium as gym
 import numpy as np
@@ -104,5 +105,11 @@ class Endless(gym.Env):
         return np.zeros(2), 1.0, False, False, {}
 
 
+class Ending(Endless):
+    def step(self, action):
+        return np.zeros(2), 1.0, True, False, {}
+
+
 if "Endless-v0" not in gym.registry:
     gym.register("Endless-v0", entry_point=Endless, max_episode_steps=4)
+    gym.register("Ending-v0", entry_point=Ending, max_episode_steps=4)

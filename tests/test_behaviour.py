@@ -44,13 +44,15 @@ def test_a_termination_collects_the_absorbing_reward_for_ever(tmp_path, fake_env
 def test_a_time_limit_cut_bootstraps_and_a_termination_does_not(tmp_path, fake_env_demos):
     """Endless pays 1 per step and is only ever cut by its 4-step time limit: bootstrapping across the cuts, its
     value climbs towards 1/(1 − γ) = 100; treated as terminal (`--timeout-terminal`), it stays at the 4-step return's
-    mean, ≤ 4. The critic is read from the saved model by hand (its observation is constant 0, so normalised 0)."""
+    mean, ≤ 4. Ending is terminated at its first step: its value is that step's 1, never bootstrapped. The critic
+    is read from the saved model by hand (the observation is constant 0, so normalised 0)."""
     fake_env_demos("fake_envs:Endless-v0")  # (tests/ on PYTHONPATH)
     values = {}
-    for name, extra in (("bootstrap", []), ("terminal", ["--timeout-terminal"])):
+    for name, env_id, extra in (("bootstrap", "Endless-v0", []), ("terminal", "Endless-v0", ["--timeout-terminal"]),
+                                ("termination", "Ending-v0", [])):
         cwd = tmp_path / name
         cwd.mkdir()
-        proc = run_script("ppo.py", "--env-id", "fake_envs:Endless-v0", "--no-reward-norm", "--num-envs", "2",
+        proc = run_script("ppo.py", "--env-id", f"fake_envs:{env_id}", "--no-reward-norm", "--num-envs", "2",
                           "--num-steps", "64", "--num-minibatches", "2", "--total-timesteps", "2560", "--eval-every",
                           "0", "--eval-episodes", "1", "--save-model", "--hidden-size", "16", "--learning-rate",
                           "0.01", "--no-anneal-lr", *extra, cwd=cwd)
@@ -59,7 +61,7 @@ def test_a_time_limit_cut_bootstraps_and_a_termination_does_not(tmp_path, fake_e
         w = torch.load(os.path.join(folder, "ppo.cleanrl_model"), weights_only=False)["agent"]
         h = torch.tanh(w["critic.2.weight"] @ torch.tanh(w["critic.0.bias"]) + w["critic.2.bias"])
         values[name] = float(w["critic.4.weight"] @ h + w["critic.4.bias"])
-    assert values["bootstrap"] > 10 and values["terminal"] < 4, values
+    assert values["bootstrap"] > 10 and values["terminal"] < 4 and abs(values["termination"] - 1) < 0.5, values
 
 
 @pytest.mark.parametrize("env_id,length", [("fake_envs:InstantSuccess-v0", "1.0000"),
