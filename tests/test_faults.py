@@ -10,6 +10,7 @@ import shutil
 import signal
 import time
 
+import numpy as np
 import pytest
 import torch
 
@@ -126,6 +127,49 @@ def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper
     adam_steps = {int(s["step"]) for s in final_state["optimizer"]["state"].values()}
     assert adam_steps == {8 * 2 * 1}  # iterations × minibatches × epochs: the optimiser went on, not afresh
     assert torch.load(os.path.join(folder, "best.cleanrl_model"), weights_only=False)["score"] == 1e9
+
+
+@pytest.mark.parametrize("script", ["ppo.py", "gail_ppo.py", "drail_ppo.py"])
+def test_each_ppo_script_restores_what_it_holds_itself(tmp_path, script):
+    """What each script restores outside the shared sections (its student, optimiser, discriminator, return
+    normaliser; FA-OPD: the tests above). Killed in its final evaluation, it finishes bit-exactly as the
+    uninterrupted run did: the same weights, random state and evaluation rows. Killed mid-run (where resume is not
+    bit-exact: the envs start new episodes), its optimiser goes on: Adam's step count is the uninterrupted run's."""
+    demo = [] if script == "ppo.py" else ["--demo-path", MAZE_DEMO, *FAST[script]]
+    args = ["--env-id", "faopd_envs:Maze2d-v0", *demo, "--num-envs", "2", "--num-steps", "64", "--num-minibatches",
+            "2", "--update-epochs", "10", "--hidden-size", "64", "--eval-episodes", "4", "--eval-every", "512",
+            "--total-timesteps", "768", "--reward-norm"]  # 6 iterations of 2 × 10 Adam steps; a return normaliser
+    (tmp_path / "whole").mkdir()
+    whole = run_script(script, *args, cwd=tmp_path / "whole")
+    assert whole.returncode == 0, whole.stderr
+    (whole_dir,) = run_dirs(tmp_path / "whole")
+    a = torch.load(os.path.join(whole_dir, "checkpoint.pt"), weights_only=False)
+    for case, ready in (("final", lambda state, _: state["iteration"] == 6 and not state["finished"]),
+                        ("mid", lambda state, _: 2 <= state["iteration"] < 5)):
+        (tmp_path / case).mkdir()
+        folder = kill_when(run_script(script, *args, cwd=tmp_path / case, background=True), tmp_path / case, ready)
+        resumed = run_script(script, "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path / case)
+        assert resumed.returncode == 0, resumed.stderr
+        b = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
+        assert {int(s["step"]) for s in b["optimizer"]["state"].values()} == {6 * 2 * 10}, case
+        if case == "final":  # every state the checkpoint holds, the discriminator's and the normalisers' too
+            timing = {"wall_s", "sps", "sha256", "run_name", "args"}
+            for key in sorted(set(a) - timing):
+                assert same(a[key], b[key]), key
+            assert without_wall_clock(eval_rows(folder)) == without_wall_clock(eval_rows(whole_dir))
+
+
+def same(x, y):
+    """Equal, tensors and arrays by value, containers item by item."""
+    if isinstance(x, torch.Tensor):
+        return isinstance(y, torch.Tensor) and torch.equal(x, y)
+    if isinstance(x, np.ndarray):
+        return isinstance(y, np.ndarray) and np.array_equal(x, y)
+    if isinstance(x, dict):
+        return isinstance(y, dict) and x.keys() == y.keys() and all(same(x[k], y[k]) for k in x)
+    if isinstance(x, (list, tuple)):
+        return isinstance(y, (list, tuple)) and len(x) == len(y) and all(same(u, v) for u, v in zip(x, y))
+    return x == y
 
 
 def test_bc_killed_after_an_evaluation_resumes_with_every_row_and_refuses_a_damaged_eval_csv(tmp_path, hopper_demo):
