@@ -18,10 +18,7 @@ import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.argv, _argv = sys.argv[:1], sys.argv  # the script's module must not see our arguments
-import faopd_ppo  # noqa: E402
-
-sys.argv = _argv
+import faopd_ppo  # noqa: E402  (its command line is parsed under __main__ only)
 
 
 def iteration_seconds(agent, optimizer, obs_dim, ad_rows, minibatch=128, steps=320):
@@ -46,6 +43,7 @@ if __name__ == "__main__":
     torch.set_num_threads(1)
     env = gym.make(cli.env_id)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    env.close()
     agent = faopd_ppo.Agent(obs_dim, act_dim, faopd_ppo.Args.hidden_size)
     optimizer = torch.optim.Adam(agent.parameters(), lr=3e-4)
     settings = [0, 128, 1024]

@@ -45,8 +45,8 @@ def test_a_time_limit_cut_bootstraps_and_a_termination_does_not(tmp_path, fake_e
     """Endless pays 1 per step and is only ever cut by its 4-step time limit: bootstrapping across the cuts, its
     value climbs towards 1/(1 − γ) = 100; treated as terminal (`--timeout-terminal`), it stays at the 4-step return's
     mean, ≤ 4. Ending is terminated at its first step: its value is that step's 1, never bootstrapped. The critic
-    is read from the saved model by hand (the observation is constant 0, so normalised 0)."""
-    fake_env_demos("fake_envs:Endless-v0")  # (tests/ on PYTHONPATH)
+    is read from the saved model by hand (the observation is constant 0, so normalised 0). (fake_env_demos: tests/
+    on the scripts' PYTHONPATH; no demonstrations needed.)"""
     values = {}
     for name, env_id, extra in (("bootstrap", "Endless-v0", []), ("terminal", "Endless-v0", ["--timeout-terminal"]),
                                 ("termination", "Ending-v0", [])):

@@ -120,11 +120,10 @@ def test_ant_expert_reward_is_ant_v5s_with_the_velocity_towards_the_goal_and_end
     """expert_reward=True (for training its expert): per step, the progress / dt in place of Ant-v5's forward
     velocity term, the rest of Ant-v5's reward as Ant-v5 itself computes it (a twin Ant-v5 in lockstep, with
     the same control-cost weight: Ant-v5's default, or expert_ctrl_cost's); a fall ends the episode."""
-    weight = {} if ctrl_cost is None else dict(ctrl_cost_weight=ctrl_cost)
-    env = gym.make("faopd_envs:AntGoal-v0", expert_reward=True,
-                   **({} if ctrl_cost is None else dict(expert_ctrl_cost=ctrl_cost)))
+    ours, ants = ({}, {}) if ctrl_cost is None else ({"expert_ctrl_cost": ctrl_cost}, {"ctrl_cost_weight": ctrl_cost})
+    env = gym.make("faopd_envs:AntGoal-v0", expert_reward=True, **ours)
     twin = gym.make("Ant-v5", include_cfrc_ext_in_observation=False, exclude_current_positions_from_observation=False,
-                    max_episode_steps=None, **weight).unwrapped
+                    max_episode_steps=None, **ants).unwrapped
     env.reset(seed=0)
     twin.reset(seed=0)
     task = task_of(env, faopd_envs.AntGoal)
