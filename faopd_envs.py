@@ -236,18 +236,21 @@ class AntGoal(gym.Wrapper):
 
     `expert_reward=True` is for training an expert (`ppo.py`), not the task: Ant-v5's own reward with its
     forward velocity replaced by the velocity towards the goal (progress / dt, plus its healthy reward, minus its
-    control and contact costs; `expert_ctrl_cost` is its control cost's weight, Ant-v5's 0.5 by default), and the
-    episode ends when the torso leaves Ant-v5's healthy height."""
+    control and contact costs; `expert_ctrl_cost` is its control cost's weight, Ant-v5's 0.5 by default;
+    `expert_success_bonus` is added at every step from the first within the success radius on, so that arriving
+    sooner pays), and the episode ends when the torso leaves Ant-v5's healthy height."""
 
     radius, success_radius = 5.0, 0.5
 
     def __init__(self, init_noise_ratio=1.0, goal_noise_ratio=1.0, expert_reward=False, expert_ctrl_cost=0.5,
-                 render_mode=None):
+                 expert_success_bonus=0.0, render_mode=None):
         check_ratios(init_noise_ratio, goal_noise_ratio)
-        if not (isinstance(expert_ctrl_cost, (int, float)) and expert_ctrl_cost >= 0):
-            raise ValueError(f"expert_ctrl_cost is {expert_ctrl_cost!r}; it must be a number ≥ 0")
-        if expert_ctrl_cost != 0.5 and not expert_reward:  # the task's reward is progress alone: it would go unread
-            raise ValueError("expert_ctrl_cost weighs expert_reward's control cost; set expert_reward too")
+        for name, value, default in (("expert_ctrl_cost", expert_ctrl_cost, 0.5),
+                                     ("expert_success_bonus", expert_success_bonus, 0.0)):
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < np.inf):
+                raise ValueError(f"{name} is {value!r}; it must be a number ≥ 0")
+            if value != default and not expert_reward:  # the task's reward is progress alone: it would go unread
+                raise ValueError(f"{name} is part of expert_reward's reward; set expert_reward too")
         super().__init__(gym.make("Ant-v5", terminate_when_unhealthy=bool(expert_reward),
                                   ctrl_cost_weight=float(expert_ctrl_cost),
                                   include_cfrc_ext_in_observation=False,
@@ -255,6 +258,7 @@ class AntGoal(gym.Wrapper):
                                   reset_noise_scale=0.1 * init_noise_ratio, render_mode=render_mode,
                                   max_episode_steps=None).unwrapped)
         self.goal_noise_ratio, self.expert_reward = goal_noise_ratio, bool(expert_reward)
+        self.expert_success_bonus = float(expert_success_bonus)
         self.observation_space = spaces.Box(-np.inf, np.inf, (33,), np.float64)
 
     def _obs(self, ant_obs):
@@ -275,10 +279,10 @@ class AntGoal(gym.Wrapper):
         ant_obs, _, terminated, _, info = self.env.step(action)
         distance = self.distance()
         reward, self.last_distance = self.last_distance - distance, distance
+        self.reached = self.reached or distance <= self.success_radius
         if self.expert_reward:
             reward = (reward / self.env.unwrapped.dt + info["reward_survive"] + info["reward_ctrl"]
-                      + info["reward_contact"])
-        self.reached = self.reached or distance <= self.success_radius
+                      + info["reward_contact"] + self.expert_success_bonus * self.reached)
         return self._obs(ant_obs), reward, terminated, False, {"success": self.reached, "distance": distance}
 
 

@@ -146,11 +146,33 @@ def test_ant_expert_reward_is_ant_v5s_with_the_velocity_towards_the_goal_and_end
     assert not terminated and abs(reward) < 0.5
 
 
+def test_ant_expert_success_bonus_is_paid_at_every_step_from_the_first_within_reach_on():
+    """Two Ant-goal envs in lockstep, with and without the bonus: their rewards differ by nothing before the
+    torso comes within 0.5 m of the goal, and by the bonus at every step from then on, even once it has left."""
+    envs = [gym.make("faopd_envs:AntGoal-v0", expert_reward=True, expert_success_bonus=bonus) for bonus in (0, 3)]
+    tasks = [task_of(env, faopd_envs.AntGoal) for env in envs]
+    for env in envs:
+        env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    differences = []
+    for step in range(6):
+        if step in (2, 4):  # teleport the torso to the goal, then 3 m away from it
+            for task in tasks:
+                task.env.unwrapped.data.qpos[:2] = task.goal + (0.0 if step == 2 else 3.0)
+        action = rng.uniform(-1, 1, 8)
+        (_, plain, *_), (_, bonus, *_) = (env.step(action) for env in envs)
+        differences.append(bonus - plain)
+    assert differences == pytest.approx([0, 0, 3, 3, 3, 3], abs=1e-9)
+
+
 @pytest.mark.parametrize("kwargs", [dict(expert_reward=True, expert_ctrl_cost=-0.1),
                                     dict(expert_reward=True, expert_ctrl_cost="0.05"),
-                                    dict(expert_ctrl_cost=0.05)])  # the task's own reward would never read it
-def test_ant_expert_ctrl_cost_refuses_what_no_run_can_use(kwargs):
-    with pytest.raises(ValueError, match="expert_ctrl_cost"):
+                                    dict(expert_ctrl_cost=0.05),  # the task's own reward would never read it
+                                    dict(expert_reward=True, expert_success_bonus=float("inf")),
+                                    dict(expert_reward=True, expert_success_bonus=True),
+                                    dict(expert_success_bonus=1.0)])
+def test_ant_expert_reward_terms_refuse_what_no_run_can_use(kwargs):
+    with pytest.raises(ValueError, match=next(key for key in kwargs if key != "expert_reward")):
         gym.make("faopd_envs:AntGoal-v0", **kwargs)
 
 
