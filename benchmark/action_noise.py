@@ -17,10 +17,8 @@ import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.argv, _argv = sys.argv[:1], sys.argv  # the script's module must not see our arguments
 import faopd_ppo  # noqa: E402
 
-sys.argv = _argv
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -21,13 +21,11 @@ import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.argv, _argv = sys.argv[:1], sys.argv  # the scripts' modules must not see our arguments
 import faopd_envs  # noqa: E402,F401 (registers the goal tasks)
 import faopd_ppo  # noqa: E402
 import fm_ppo  # noqa: E402
 import fpo  # noqa: E402
 
-sys.argv = _argv
 BATCH, MINIBATCH, ACT_STEPS = 8192, 256, 40_000
 
 

@@ -18,12 +18,10 @@ import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.argv, _argv = sys.argv[:1], sys.argv  # the scripts' modules must not see our arguments
 import bc_diffusion  # noqa: E402
 import bc_flow  # noqa: E402
 import faopd_ppo  # noqa: E402
 
-sys.argv = _argv
 
 
 def action_latencies(act, raw_obs, batch):
