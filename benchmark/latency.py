@@ -23,7 +23,6 @@ import bc_flow  # noqa: E402
 import faopd_ppo  # noqa: E402
 
 
-
 def action_latencies(act, raw_obs, batch):
     """Median wall-clock milliseconds of one `act` call on a batch of 1 and of `batch` copies of raw_obs."""
     out = {}

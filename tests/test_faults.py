@@ -76,9 +76,7 @@ def test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result(
     # Maze2d's returns are 0 at this budget: compare what the two runs end with, weights and random state.
     whole_end = torch.load(os.path.join(whole_dir, "checkpoint.pt"), weights_only=False)
     resumed_end = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
-    for key, value in whole_end["agent"].items():
-        assert torch.equal(value, resumed_end["agent"][key]), key
-    assert torch.equal(whole_end["rng"]["torch"], resumed_end["rng"]["torch"])
+    assert same(whole_end["agent"], resumed_end["agent"]) and same(whole_end["rng"], resumed_end["rng"])
     assert [int(r["global_step"]) for r in eval_rows(folder)] == [256, 512]
     # Resumed once more, finished: nothing is redone (the final row was appended a second time before).
     again = run_script("faopd_ppo.py", "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path / "b")
