@@ -130,6 +130,9 @@ class Args:
     """divide rewards by the running std of the discounted return (CleanRL's NormalizeReward)"""
     reward_clip: float = 10.0
     """clip |reward| to this value after normalisation (0: no clip; CleanRL: 10)"""
+    init_model: Optional[str] = None
+    """start from the weights (and observation normaliser) of a model this script saved, e.g. to fine-tune an
+    expert on another reward; the optimiser and reward normaliser start afresh"""
 
     # >>> shared: args-derived
     batch_size: tyro.conf.Suppress[int] = 0
@@ -570,6 +573,16 @@ if __name__ == "__main__":
     action_low, action_high = envs.single_action_space.low, envs.single_action_space.high
     # <<< shared: setup
 
+    init_weights = None  # --init-model's, read before the run folder is made (on --resume the checkpoint has them)
+    if args.init_model and not resume_state:
+        try:
+            init_weights = torch.load(args.init_model, weights_only=False, map_location="cpu")["agent"]
+            with torch.random.fork_rng(devices=[]):  # a probe of the sizes, off the run's random stream
+                Agent(obs_dim, act_dim, args.hidden_size, args.norm_obs).load_state_dict(init_weights)
+        except Exception as e:  # missing, not a model, or other sizes
+            sys.exit(f"error: --init-model {args.init_model!r} is not a model ppo.py saved with this run's sizes "
+                     f"({type(e).__name__}); pass a .cleanrl_model of this env, --hidden-size and --norm-obs")
+
     # >>> shared: logging
     if args.track:
         try:
@@ -658,6 +671,8 @@ if __name__ == "__main__":
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     return_rms = RunningMeanStd(())  # running std of the discounted return, for --reward-norm
     discounted_return = np.zeros(args.num_envs)
+    if init_weights:
+        agent.load_state_dict(init_weights)
 
     # >>> shared: storage
     obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them

@@ -101,7 +101,10 @@ OTHER_CASES = {
                (["--exp-name", "a/b"], "error: --exp-name 'a/b' cannot name a run folder"),  # was runs/…__a/b__1__…
                (["--exp-name", ""], "error: --exp-name '' cannot name a run folder"),
                (["--num-envs", "1", "--num-steps", "4", "--num-minibatches", "4"],  # its advantages' std: NaN
-                "error: --num-minibatches 4 leaves one transition per minibatch")],
+                "error: --num-minibatches 4 leaves one transition per minibatch"),
+               (["--init-model", "/no/such.cleanrl_model"],
+                "error: --init-model '/no/such.cleanrl_model' is not a model ppo.py saved with this run's sizes "
+                "(FileNotFoundError)")],
 }
 CASES = [("faopd_ppo.py", *case) for case in FAOPD_CASES] + \
         [(script, *case) for script, cases in OTHER_CASES.items() for case in cases]

@@ -8,7 +8,7 @@ import os
 import pytest
 import torch
 
-from conftest import FAST, TINY, run_dirs, run_script, scalar_series
+from conftest import FAST, TINY, last_line, run_dirs, run_script, scalar_series
 
 
 @pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py", "fpo.py"])
@@ -62,6 +62,39 @@ def test_a_time_limit_cut_bootstraps_and_a_termination_does_not(tmp_path, fake_e
         h = torch.tanh(w["critic.2.weight"] @ torch.tanh(w["critic.0.bias"]) + w["critic.2.bias"])
         values[name] = float(w["critic.4.weight"] @ h + w["critic.4.bias"])
     assert values["bootstrap"] > 10 and values["terminal"] < 4 and abs(values["termination"] - 1) < 0.5, values
+
+
+def test_init_model_starts_from_the_saved_weights_and_observation_normaliser(tmp_path, fake_env_demos):
+    """A run started with --init-model (one iteration at a tiny learning rate) ends next to the model it started
+    from, its observation normaliser's count included; the same run started afresh does not. A model of other
+    sizes is refused in one line, before a run folder is made."""
+    flags = ["--env-id", "fake_envs:Endless-v0", "--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2",
+             "--eval-every", "0", "--eval-episodes", "1", "--save-model", "--hidden-size", "16"]
+    final = {}
+    for name, extra in (("source", ["--total-timesteps", "1280"]),
+                        ("fine-tuned", ["--total-timesteps", "128", "--learning-rate", "1e-9", "--init-model"]),
+                        ("fresh", ["--total-timesteps", "128", "--learning-rate", "1e-9"])):
+        cwd = tmp_path / name
+        cwd.mkdir()
+        if name == "fine-tuned":
+            extra = [*extra, final["source path"]]
+        proc = run_script("ppo.py", *flags, *extra, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (folder,) = run_dirs(cwd)
+        final[f"{name} path"] = os.path.join(folder, "ppo.cleanrl_model")
+        final[name] = torch.load(final[f"{name} path"], weights_only=False)["agent"]
+    gap = {name: max(float((final[name][k].float() - final["source"][k].float()).abs().max())
+                     for k in final["source"] if not k.startswith("obs_rms")) for name in ("fine-tuned", "fresh")}
+    assert gap["fine-tuned"] < 1e-4 < 0.01 < gap["fresh"], gap
+    count = {name: float(final[name]["obs_rms.count"]) for name in ("source", "fine-tuned", "fresh")}
+    assert count["fine-tuned"] > count["source"] > count["fresh"], count
+    (tmp_path / "other").mkdir()
+    refused = run_script("ppo.py", "--env-id", "Hopper-v5", "--init-model", final["source path"], "--hidden-size",
+                         "16", cwd=tmp_path / "other")
+    assert refused.returncode != 0 and "Traceback" not in refused.stderr, refused.stderr
+    assert last_line(refused.stderr).startswith(f"error: --init-model {final['source path']!r} is not a model "
+                                                "ppo.py saved with this run's sizes (RuntimeError)")
+    assert not (tmp_path / "other" / "runs").exists()
 
 
 @pytest.mark.parametrize("env_id,length", [("fake_envs:InstantSuccess-v0", "1.0000"),
