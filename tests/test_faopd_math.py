@@ -264,3 +264,21 @@ def test_bfloat16_inference_matches_float32():
     assert d16[0].dtype == torch.float32
     assert torch.allclose(d32[0], d16[0], rtol=0.03) and torch.allclose(d32[1], d16[1], rtol=0.03)
 
+
+
+@pytest.mark.parametrize("arch", ["mlp", "resnet"])
+def test_label_repeat_widens_the_teachers_label_input(arch):
+    """--label-repeat k feeds the one-hot label k times (the reference's weighting of the label in the input):
+    the input layer is 2(k − 1) columns wider, and with the label's weights of one copy zeroed the label still
+    moves the output through the others."""
+    widths = {}
+    for k in (1, 3):
+        teacher = fa.Teacher(5, small_args(label_repeat=k, teacher_arch=arch))
+        first = teacher.net[0] if arch == "mlp" else teacher.inp
+        widths[k] = first.in_features
+        if k == 3:
+            with torch.no_grad():
+                first.weight[:, -6:-4] = 0.0  # the first copy of the label
+            x, t = torch.randn(4, 5), torch.rand(4)
+            assert not torch.allclose(teacher(x, t, torch.zeros(4)), teacher(x, t, torch.ones(4)))
+    assert widths[3] - widths[1] == 4

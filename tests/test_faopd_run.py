@@ -239,3 +239,26 @@ def test_resume_follows_a_moved_demo_file_and_refuses_a_flag_newer_than_the_run(
                       "--ad-weighting", "discriminator", cwd=tmp_path)
     assert proc.returncode != 0 and last_line(proc.stderr).startswith(
         f"error: --resume {checkpoint!r} predates --ad-weighting; resume without it"), proc.stderr
+
+
+def test_reward_update_freq_skips_teacher_updates_and_logit_clip_bounds_the_reward(tmp_path, hopper_demo):
+    """--reward-update-freq 2 trains the teacher on every other iteration (2 of 4 logged teacher losses), the
+    reward still computed every iteration; --logit-clip 0.01 keeps every reward within offset ± 0.01 (the clip
+    binding almost everywhere), where --logit-clip 0 (no clip) lets it spread beyond."""
+    logged = {}
+    for name, extra in (("default", []), ("every-other", ["--reward-update-freq", "2"]),
+                        ("tight-clip", ["--logit-clip", "0.01"]), ("no-clip", ["--logit-clip", "0"])):
+        cwd = tmp_path / name
+        cwd.mkdir()
+        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                          "--total-timesteps", "512", "--eval-every", "0", *extra, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (folder,) = run_dirs(cwd)
+        logged[name] = {tag: scalar_series(folder, f"teacher/{tag}")
+                        for tag in ("loss", "reward_mean", "reward_std", "logit_clip_fraction")}
+    assert len(logged["default"]["loss"]) == 4 and len(logged["every-other"]["loss"]) == 2
+    assert len(logged["every-other"]["reward_mean"]) == 4
+    tight = logged["tight-clip"]
+    assert all(abs(m - 5.0) <= 0.01 for m in tight["reward_mean"]) and max(tight["reward_std"]) <= 0.01
+    assert min(tight["logit_clip_fraction"]) > 0.9
+    assert logged["no-clip"]["logit_clip_fraction"] == [0.0] * 4 and max(logged["no-clip"]["reward_std"]) > 0.02

@@ -90,6 +90,25 @@ def test_variant_end_to_end(tmp_path, hopper_demo, variant):
     assert final["exp_name"] == "gail_ppo" and final["global_step"] == 256
 
 
+@pytest.mark.parametrize("variant", ["gail", "vail"])
+def test_softplus_reward_is_minus_log_one_minus_d(variant):
+    """--gail-reward softplus pays −log(1 − D) with D = σ(logit) (computed here from D itself), the default the
+    logit; VAIL's reward takes the encoder's mean (sample=False)."""
+    logits = torch.tensor([-6.0, -1.0, 0.0, 0.5, 4.0])
+    calls = []
+
+    def disc(s, a, sample=True):
+        calls.append(sample)
+        return (logits, None) if variant == "vail" else logits
+
+    s, a = torch.zeros(5, OBS), torch.zeros(5, ACT)
+    d = torch.sigmoid(logits)
+    for reward, expected in (("softplus", -torch.log(1 - d)), ("logit", logits)):
+        args = gp.Args(variant=variant, gail_reward=reward)
+        assert torch.allclose(gp.reward_logit(disc, None, s, a, s, torch.zeros(5), args), expected, atol=1e-5)
+    assert calls == ([False, False] if variant == "vail" else [True, True])
+
+
 def test_unknown_variant(tmp_path, hopper_demo):
     proc = run_script("gail_ppo.py", "--variant", "bcgan", "--demo-path", hopper_demo, cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr
