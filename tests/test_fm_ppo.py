@@ -42,6 +42,28 @@ def test_the_cnf_log_density_integrates_to_one_and_matches_the_samples(act_dim):
     assert 0.5 * (histogram - density).abs().sum().item() * width ** act_dim < (0.05 if act_dim == 1 else 0.08)
 
 
+def test_policy_noise_scale_is_the_source_std_of_the_sampler_and_both_densities():
+    """--policy-noise-scale σ: with the velocity zeroed the flow is its source N(0, σ²I), so the rollout's samples
+    have std σ and the cnf and chain log-densities (chain noise aside) are torch's Normal(0, σ) log-density."""
+    torch.manual_seed(0)
+    for scale in (0.4, 1.7):
+        agent = fm_ppo.FlowAgent(3, 2, fm_ppo.Args(hidden_size=16, policy_noise_scale=scale))
+        with torch.no_grad():
+            agent.velocity_net[-1].weight.zero_()
+            agent.velocity_net[-1].bias.zero_()
+        s = torch.randn(20_000, 3)
+        with torch.no_grad():
+            actions = agent.get_action_and_value(s)[0]
+        assert abs(actions.std().item() - scale) < 0.02 * scale
+        a = torch.randn(6, 2)
+        expected = Normal(0.0, scale).log_prob(a).sum(1)
+        assert torch.allclose(fm_ppo.cnf_log_prob(agent, s[:6], a), expected, atol=1e-5)
+        chains = a[:, None].expand(6, agent.num_steps + 1, 2)  # a zero-velocity chain that never moves
+        agent.chain_std = 0.1
+        steps = agent.num_steps * 2 * (-np.log(0.1) - 0.5 * np.log(2 * np.pi))
+        assert torch.allclose(fm_ppo.chain_log_prob(agent, s[:6], chains), expected + steps, atol=1e-4)
+
+
 def test_hutchinson_is_unbiased_for_the_exact_trace():
     agent, args = smooth_agent(3, steps=4)
     s, a = torch.randn(1, 3).expand(20_000, -1), torch.randn(1, 3).expand(20_000, -1)
