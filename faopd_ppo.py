@@ -247,6 +247,10 @@ class Args:
     ad_teacher_pool: int = 0
     """with --ad-teacher-draw rollout: joint samples in the pool (0: ad_teacher_samples × num_minibatches, as
     many as the minibatches draw in one epoch)"""
+    ad_teacher_conditional_loss: bool = False
+    """with --ad-states teacher: also fit the c=1 flow of a | s (state part clean) on the expert pairs, as the
+    conditional sampler needs, here only as an auxiliary loss: on Ant-goal it sharpens the joint samples' actions
+    (README 'FA-OPD on the six tasks')"""
 
     # >>> shared: args-derived
     batch_size: tyro.conf.Suppress[int] = 0
@@ -900,9 +904,10 @@ def check_args(args):
     check_teacher_flags(args)
     check_unused(args, [(args.beta > 0, "--beta > 0",
                          "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule ad_weighting "
-                         "ad_teacher_samples ad_teacher_steps ad_teacher_draw ad_teacher_pool"),
+                         "ad_teacher_samples ad_teacher_steps ad_teacher_draw ad_teacher_pool "
+                         "ad_teacher_conditional_loss"),
                         (args.ad_states == "teacher", "--ad-states teacher",
-                         "ad_teacher_samples ad_teacher_steps ad_teacher_draw"),
+                         "ad_teacher_samples ad_teacher_steps ad_teacher_draw ad_teacher_conditional_loss"),
                         (args.ad_states == "teacher" and args.ad_teacher_draw == "rollout",
                          "--ad-states teacher --ad-teacher-draw rollout", "ad_teacher_pool"),
                         (args.ad_states != "teacher", "--ad-states student or both",
@@ -1062,7 +1067,8 @@ if __name__ == "__main__":
     teacher = Teacher(x_dim, args).to(device)
     teacher_optimizer = optim.Adam(teacher.parameters(), lr=args.disc_lr, fused=True)
     # <<< shared: teacher-init
-    teacher_fits_conditional = args.ad_sampler == "conditional" and args.beta > 0 and args.ad_states != "teacher"
+    teacher_fits_conditional = args.beta > 0 and (args.ad_teacher_conditional_loss if args.ad_states == "teacher"
+                                                  else args.ad_sampler == "conditional")
     return_rms = RunningMeanStd(())  # only for --reward-norm (running std of the discounted return)
     discounted_return = np.zeros(args.num_envs)
 

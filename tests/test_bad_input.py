@@ -34,6 +34,8 @@ FAOPD_CASES = [
     (["--ad-teacher-draw", "minibatch", "--ad-teacher-pool", "4096"],
      "error: --ad-teacher-pool has no effect unless --ad-states teacher --ad-teacher-draw rollout"),
     (["--ad-teacher-pool", "-1"], "error: --ad-teacher-pool is -1; it must be ≥ 0"),
+    (["--ad-states", "both", "--ad-teacher-conditional-loss"],
+     "error: --ad-teacher-conditional-loss has no effect unless --ad-states teacher"),
     (["--ad-weighting", "discriminator"], "error: --ad-weighting has no effect unless --ad-states student or both"),
     (["--ad-sampler", "inpaint"],  # was taken and not read
      "error: --ad-sampler has no effect unless --ad-states student or both"),

@@ -262,3 +262,21 @@ def test_reward_update_freq_skips_teacher_updates_and_logit_clip_bounds_the_rewa
     assert all(abs(m - 5.0) <= 0.01 for m in tight["reward_mean"]) and max(tight["reward_std"]) <= 0.01
     assert min(tight["logit_clip_fraction"]) > 0.9
     assert logged["no-clip"]["logit_clip_fraction"] == [0.0] * 4 and max(logged["no-clip"]["reward_std"]) > 0.02
+
+
+def test_ad_teacher_conditional_loss_fits_the_flow_of_a_given_s_beside_the_joint_one(tmp_path, hopper_demo):
+    """With AD at the teacher's joint samples the teacher fits the joint flow only; --ad-teacher-conditional-loss
+    adds the flow of a | s on the expert pairs (logged as teacher/fm_expert_conditional), which moves the teacher
+    and, through its targets, the student."""
+    logged, weights = {}, {}
+    for name, extra in (("default", []), ("conditional", ["--ad-teacher-conditional-loss"])):
+        cwd = tmp_path / name
+        cwd.mkdir()
+        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
+                          "--total-timesteps", "256", "--eval-every", "0", *extra, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (folder,) = run_dirs(cwd)
+        logged[name] = scalar_series(folder, "teacher/fm_expert_conditional")
+        weights[name] = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)["agent"]
+    assert logged["default"] == [] and len(logged["conditional"]) == 2 and all(v > 0 for v in logged["conditional"])
+    assert not torch.equal(weights["default"]["actor_mean.0.weight"], weights["conditional"]["actor_mean.0.weight"])
