@@ -671,7 +671,7 @@ if __name__ == "__main__":
     optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     return_rms = RunningMeanStd(())  # running std of the discounted return, for --reward-norm
     discounted_return = np.zeros(args.num_envs)
-    if init_weights:
+    if init_weights is not None:
         agent.load_state_dict(init_weights)
 
     # >>> shared: storage
