@@ -26,7 +26,7 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import faopd_envs  # noqa: E402, F401  (registers the tasks)
 import faopd_ppo as fa  # noqa: E402
-from collect_experts import load_expert_policy  # noqa: E402
+from collect_experts import load_expert_policy, load_model  # noqa: E402
 
 
 def joint_quality(teacher, args, obs_dim, unnormalise, expert, num_samples=4000):
@@ -115,10 +115,11 @@ def main():
     args = parser.parse_args()
     if bool(args.demo) == bool(args.checkpoint) or bool(args.demo) != bool(args.env_id):
         raise SystemExit("error: pass --demo with --env-id (offline teachers), or --checkpoint (a run's teacher)")
-    torch.manual_seed(args.seed)
     torch.set_num_threads(1)
-    act, _ = load_expert_policy(args.expert)
-    (offline if args.demo else online)(args, lambda raw: np.stack([act(o) for o in raw]))
+    load_expert_policy(args.expert)  # a one-line exit unless it is a ppo.py model
+    expert = load_model(args.expert, None).act  # mean actions of a batch
+    torch.manual_seed(args.seed)  # after the loading, which draws an initialisation
+    (offline if args.demo else online)(args, expert)
 
 
 if __name__ == "__main__":

@@ -115,11 +115,20 @@ def test_unknown_env_id(tmp_path):
     assert msg.startswith("error: cannot make env 'Hoper-v5'") and "module:EnvId" in msg
 
 
+def hopper_run(tmp_path, name, hopper_demo, *flags):
+    """faopd_ppo.py on Hopper-v5 from `hopper_demo` with `flags`, in tmp_path/name (its own runs/); its run folder."""
+    cwd = tmp_path / name
+    cwd.mkdir()
+    proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *flags, cwd=cwd)
+    assert proc.returncode == 0, (name, proc.stderr)
+    (run_dir,) = run_dirs(cwd)
+    return run_dir
+
+
 def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     """Each AD variant flag changes what the student is distilled on (same seed, same budget): the AD loss of
     every variant is finite and differs from the default's (the teacher's joint samples, a pool per rollout)."""
-    common = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, "--num-samples", "8",
-              "--total-timesteps", "256", "--eval-every", "0", "--eval-episodes", "1"]
+    common = [*TINY, "--num-samples", "8", "--total-timesteps", "256", "--eval-every", "0", "--eval-episodes", "1"]
     teacher = ["--ad-teacher-samples", "512", "--ad-teacher-steps", "5"]
     student = ["--ad-states", "student", "--fm-num-steps", "5"]
     series = {}
@@ -128,11 +137,7 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
                         "sample": teacher + ["--ad-action", "sample"], "sum": teacher + ["--ad-reduction", "sum"],
                         "student": student, "both": ["--ad-states", "both", "--fm-num-steps", "5"],
                         "inpaint": student + ["--ad-sampler", "inpaint"]}.items():
-        cwd = tmp_path / name
-        cwd.mkdir()
-        proc = run_script("faopd_ppo.py", *common, *flags, cwd=cwd)
-        assert proc.returncode == 0, (name, proc.stderr)
-        (run_dir,) = run_dirs(cwd)
+        run_dir = hopper_run(tmp_path, name, hopper_demo, *common, *flags)
         series[name] = [round(v, 6) for v in scalar_series(run_dir, "losses/action_distillation")]
         assert series[name] and np.isfinite(series[name]).all(), name
         # The teacher's samples of the absorbing pair (the random demos' falls make one) are not distilled:
@@ -161,13 +166,8 @@ def test_observation_statistics_freeze_after_their_fraction_of_the_budget(tmp_pa
     budget, none after."""
     counts = {}
     for until in ("1.0", "0.5"):
-        cwd = tmp_path / until
-        cwd.mkdir()
-        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
-                          "--total-timesteps", "512", "--eval-every", "0", "--eval-episodes", "1", "--save-model",
-                          "--norm-obs-until", until, cwd=cwd)
-        assert proc.returncode == 0, proc.stderr
-        (run_dir,) = run_dirs(cwd)
+        run_dir = hopper_run(tmp_path, until, hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "512",
+                             "--eval-every", "0", "--eval-episodes", "1", "--save-model", "--norm-obs-until", until)
         state = torch.load(os.path.join(run_dir, "faopd_ppo.cleanrl_model"), weights_only=False)["agent"]
         counts[until] = state["obs_rms.count"].item()
     num_demo = len(np.load(hopper_demo)["observations"])
@@ -179,13 +179,8 @@ def test_a_linear_beta_schedule_falls_to_zero_and_changes_the_student(tmp_path, 
     student it trains differs from the constant schedule's from the second iteration on."""
     runs = {}
     for schedule in ("constant", "linear"):
-        cwd = tmp_path / schedule
-        cwd.mkdir()
-        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
-                          "--total-timesteps", "512", "--eval-every", "0", "--eval-episodes", "1",
-                          "--beta-schedule", schedule, cwd=cwd)
-        assert proc.returncode == 0, proc.stderr
-        (runs[schedule],) = run_dirs(cwd)
+        runs[schedule] = hopper_run(tmp_path, schedule, hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "512",
+                                    "--eval-every", "0", "--eval-episodes", "1", "--beta-schedule", schedule)
     assert scalar_series(runs["constant"], "charts/beta") == [2.0, 2.0, 2.0, 2.0]
     assert scalar_series(runs["linear"], "charts/beta") == [2.0, 1.5, 1.0, 0.5]
     ad = {k: scalar_series(v, "losses/action_distillation") for k, v in runs.items()}
@@ -198,13 +193,9 @@ def test_discriminator_weighted_action_distillation(tmp_path, hopper_demo):
     about the weights' mean."""
     runs = {}
     for weighting in ("none", "discriminator"):
-        cwd = tmp_path / weighting
-        cwd.mkdir()
-        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_STUDENT,
-                          "--total-timesteps", "256", "--eval-every", "0", "--eval-episodes", "1",
-                          "--update-epochs", "1", "--num-minibatches", "1", "--ad-weighting", weighting, cwd=cwd)
-        assert proc.returncode == 0, proc.stderr
-        (runs[weighting],) = run_dirs(cwd)
+        runs[weighting] = hopper_run(tmp_path, weighting, hopper_demo, *TINY, *FAST_STUDENT, "--total-timesteps", "256",
+                                     "--eval-every", "0", "--eval-episodes", "1", "--update-epochs", "1",
+                                     "--num-minibatches", "1", "--ad-weighting", weighting)
     (weight,) = scalar_series(runs["discriminator"], "teacher/ad_weight_mean")[:1]
     assert 0.01 < weight < 0.99, weight
     first = {k: scalar_series(v, "losses/action_distillation")[0] for k, v in runs.items()}
@@ -248,12 +239,8 @@ def test_reward_update_freq_skips_teacher_updates_and_logit_clip_bounds_the_rewa
     logged = {}
     for name, extra in (("default", []), ("every-other", ["--reward-update-freq", "2"]),
                         ("tight-clip", ["--logit-clip", "0.01"]), ("no-clip", ["--logit-clip", "0"])):
-        cwd = tmp_path / name
-        cwd.mkdir()
-        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
-                          "--total-timesteps", "512", "--eval-every", "0", *extra, cwd=cwd)
-        assert proc.returncode == 0, proc.stderr
-        (folder,) = run_dirs(cwd)
+        folder = hopper_run(tmp_path, name, hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "512",
+                            "--eval-every", "0", *extra)
         logged[name] = {tag: scalar_series(folder, f"teacher/{tag}")
                         for tag in ("loss", "reward_mean", "reward_std", "logit_clip_fraction")}
     assert len(logged["default"]["loss"]) == 4 and len(logged["every-other"]["loss"]) == 2
@@ -270,12 +257,8 @@ def test_ad_teacher_conditional_loss_fits_the_flow_of_a_given_s_beside_the_joint
     and, through its targets, the student."""
     logged, weights = {}, {}
     for name, extra in (("default", []), ("conditional", ["--ad-teacher-conditional-loss"])):
-        cwd = tmp_path / name
-        cwd.mkdir()
-        proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
-                          "--total-timesteps", "256", "--eval-every", "0", *extra, cwd=cwd)
-        assert proc.returncode == 0, proc.stderr
-        (folder,) = run_dirs(cwd)
+        folder = hopper_run(tmp_path, name, hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "256",
+                            "--eval-every", "0", *extra)
         logged[name] = scalar_series(folder, "teacher/fm_expert_conditional")
         weights[name] = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)["agent"]
     assert logged["default"] == [] and len(logged["conditional"]) == 2 and all(v > 0 for v in logged["conditional"])
