@@ -1430,6 +1430,7 @@ if __name__ == "__main__":
         if ad_losses:
             writer.add_scalar("losses/action_distillation", np.mean(ad_losses), global_step)
         if args.variant == "a2c":
+            writer.add_scalar("charts/actor_learning_rate", optimizer.param_groups[1]["lr"], global_step)
             writer.add_scalar("losses/q_loss", q_loss.item(), global_step)
         else:
             writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)

@@ -109,6 +109,18 @@ def test_fm_a2c_learns_a_contextual_bandit(tmp_path, fake_env_demos):
     assert float(final["return_mean"]) > -0.05, final
 
 
+def test_fm_a2c_actor_learning_rate_is_its_own_and_anneals_with_the_critics(tmp_path, fake_env_demos):
+    """--actor-learning-rate sets the actor's step size (the slower time scale), annealed by the critics' fraction."""
+    proc = run_script("fm_ppo.py", *BANDIT, "--variant", "a2c", "--learning-rate", "1e-3", "--actor-learning-rate",
+                      "3e-4", "--total-timesteps", "1024", "--eval-every", "0", "--eval-episodes", "1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run_dir,) = run_dirs(tmp_path)
+    critic, actor = scalar_series(run_dir, "charts/learning_rate"), scalar_series(run_dir, "charts/actor_learning_rate")
+    iterations = 1024 // (16 * 16)
+    fractions = [1 - i / iterations for i in range(iterations)]  # --anneal-lr's schedule, first iteration at 1
+    assert actor == pytest.approx([3e-4 * f for f in fractions]) and critic == pytest.approx([1e-3 * f for f in fractions])
+
+
 def test_fm_a2c_actor_term_moves_the_actor_not_q():
     agent, _ = smooth_agent(2, steps=3, variant="a2c")
     actor_loss, q_loss = fm_ppo.a2c_losses(agent, torch.randn(8, 3), torch.randn(8, 2), torch.randn(8))

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import gail_ppo as gp
-from conftest import TINY, run_dirs, run_script
+from conftest import TINY, run_dirs, run_script, scalar_series
 
 OBS, ACT = 3, 2
 
@@ -88,6 +88,21 @@ def test_variant_end_to_end(tmp_path, hopper_demo, variant):
     (run_dir,) = run_dirs(tmp_path)
     final = json.load(open(os.path.join(run_dir, "final.json")))
     assert final["exp_name"] == "gail_ppo" and final["global_step"] == 256
+
+
+def test_vail_coefficient_starts_at_its_initial_value(tmp_path, hopper_demo):
+    """--vail-beta-init is the dual variable's value before its first update: held there by a zero dual step
+    size, and moved from there (by lr × (KL − I_c) per teacher step) by a positive one."""
+    logged = {}
+    for beta_lr in ("0", "1e-3"):
+        proc = run_script("gail_ppo.py", "--variant", "vail", "--vail-beta-init", "0.3", "--vail-beta-lr", beta_lr,
+                          "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, "--total-timesteps", "256",
+                          "--eval-every", "0", "--disc-epochs", "2", "--exp-name", f"vail-lr{beta_lr}", cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        (run_dir,) = [d for d in run_dirs(tmp_path) if f"vail-lr{beta_lr}" in d]
+        logged[beta_lr] = scalar_series(run_dir, "teacher/vail_beta")
+    assert logged["0"] == pytest.approx([0.3, 0.3])
+    assert all(abs(b - 0.3) < 0.05 for b in logged["1e-3"]) and logged["1e-3"] != pytest.approx([0.3, 0.3])
 
 
 @pytest.mark.parametrize("variant", ["gail", "vail"])
