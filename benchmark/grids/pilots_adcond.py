@@ -6,9 +6,10 @@ within 0.21 (offline, the same 3,600 steps; README "FA-OPD on the six tasks"). D
 expert (success 0.71; `benchmark/results/ant_expert_ppo/pilot_5m_demos/`), the default beside it (seed 1 is that
 folder's FA-OPD run, copied: the same command, the demo file's path aside), and Walker2d against faopd6's `fa-opd`
 runs of the same seeds; FP on the Ant-goal data as the floor (seed 1 is that folder's FP run, copied likewise). The
-faopd6 budgets and evaluation. Then, before it can become the default, the four other tasks on their shipped
-demonstrations against faopd6's `fa-opd` runs of the same seeds (the goal tasks first: they stand closest to their
-bars).
+faopd6 budgets and evaluation. Then, before it could become the default, the goal tasks on their shipped
+demonstrations against faopd6's `fa-opd` runs of the same seeds (they stand closest to their bars). Maze2d ended
+lower on both seeds (README "FA-OPD on the six tasks"), so it stays a flag and Hopper was not run (a seed-1 run,
+stopped at 168k steps, is not kept).
 
     python benchmark/run.py pilots_adcond --workers 2
 """
@@ -23,7 +24,6 @@ TASKS = {
     "faopd_envs:Maze2d-v0": {"steps": 499_712, "flags": "--eval-episodes 50", "skip": ["fa-opd", "fp"]},
     "faopd_envs:HandRotate-v0": {"steps": 299_008, "flags": "--eval-episodes 50", "skip": ["fa-opd", "fp"]},
     "faopd_envs:FetchPick-v0": {"steps": 499_712, "flags": "--eval-episodes 50", "skip": ["fa-opd", "fp"]},
-    "Hopper-v5": {"steps": 999_424, "flags": "--eval-episodes 10", "skip": ["fa-opd", "fp"]},
 }
 ALGORITHMS = {
     "fa-opd-adcond": "faopd_ppo.py --ad-teacher-conditional-loss",
