@@ -124,9 +124,15 @@ if __name__ == "__main__":
         with torch.no_grad():
             log_alpha.copy_(resume["log_alpha"])
         buf, step, buf_size, best = resume["buf"], resume["step"], resume["buf_size"], resume["best"]
+        # A larger budget grows a buffer that was cut to the old one (and so never wrapped: step == its size).
+        buf = {key: np.concatenate([v, np.zeros((n - len(v),) + v.shape[1:], v.dtype)]) for key, v in buf.items()}
         torch.set_rng_state(resume["rng"]["torch"])
         np.random.set_state(resume["rng"]["numpy"])
         run_dir = os.path.dirname(os.path.abspath(args.resume))
+        with open(os.path.join(run_dir, "eval.csv")) as f:  # a row written after the checkpoint is redone
+            rows = f.readlines()
+        with open(os.path.join(run_dir, "eval.csv"), "w") as f:
+            f.writelines([rows[0]] + [r for r in rows[1:] if int(r.split(",")[0]) <= step])
         print(f"resumed at step {step:,} (best success {best:.2f})")
     else:
         run_dir = os.path.join("runs", f"faopd_envs:AntGoal-v0__ant-expert-sac__{args.seed}__{int(time.time())}")
