@@ -29,21 +29,23 @@ from torch.distributions import Normal
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import faopd_envs  # noqa: E402,F401 (registers the tasks)
+import ppo  # noqa: E402 (its evaluation: the task's success and return, here metres of progress)
 
 LOG_STD_MIN, LOG_STD_MAX = -5, 2
 
 
-def soft_q():
-    return nn.Sequential(nn.Linear(OBS + ACT, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, 1))
+def soft_q(obs_dim, act_dim):
+    return nn.Sequential(nn.Linear(obs_dim + act_dim, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(),
+                         nn.Linear(256, 1))
 
 
 class Actor(nn.Module):
     """tanh-squashed Gaussian; actions in Ant's [−1, 1]^8, so no rescaling."""
 
-    def __init__(self):
+    def __init__(self, obs_dim, act_dim):
         super().__init__()
-        self.trunk = nn.Sequential(nn.Linear(OBS, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU())
-        self.mean, self.log_std = nn.Linear(256, ACT), nn.Linear(256, ACT)
+        self.trunk = nn.Sequential(nn.Linear(obs_dim, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU())
+        self.mean, self.log_std = nn.Linear(256, act_dim), nn.Linear(256, act_dim)
 
     def forward(self, obs):
         h = self.trunk(obs)
@@ -54,24 +56,6 @@ class Actor(nn.Module):
         action = torch.tanh(x)
         log_prob = (normal.log_prob(x) - torch.log(1 - action.pow(2) + 1e-6)).sum(1)
         return action, log_prob, torch.tanh(mean)
-
-
-def evaluate(actor, episodes, seed):
-    """Success rate and mean progress (m) on the task itself, the deterministic action."""
-    env = gym.vector.SyncVectorEnv([lambda: gym.make("faopd_envs:AntGoal-v0") for _ in range(episodes)])
-    obs, _ = env.reset(seed=seed)
-    progress, success = np.zeros(episodes), np.zeros(episodes)
-    running = np.ones(episodes, bool)
-    while running.any():
-        with torch.no_grad():
-            action = actor(torch.as_tensor(obs, dtype=torch.float32))[2].numpy()
-        obs, reward, term, trunc, info = env.step(action)
-        progress += reward * running
-        if "success" in info:
-            success = np.maximum(success, np.asarray(info["success"], float) * running)
-        running &= ~(term | trunc)
-    env.close()
-    return success.mean(), progress.mean()
 
 
 if __name__ == "__main__":
@@ -103,8 +87,9 @@ if __name__ == "__main__":
 
     env = gym.make("faopd_envs:AntGoal-v0", **json.loads(args.env_kwargs))
     OBS, ACT = env.observation_space.shape[0], env.action_space.shape[0]
-    actor, qf1, qf2 = Actor(), soft_q(), soft_q()
-    qf1_target, qf2_target = soft_q(), soft_q()
+    TASK = argparse.Namespace(env_id="faopd_envs:AntGoal-v0", env_kwargs="{}")  # what ppo.evaluate reads
+    actor, qf1, qf2 = Actor(OBS, ACT), soft_q(OBS, ACT), soft_q(OBS, ACT)
+    qf1_target, qf2_target = soft_q(OBS, ACT), soft_q(OBS, ACT)
     qf1_target.load_state_dict(qf1.state_dict())
     qf2_target.load_state_dict(qf2.state_dict())
     q_optimizer = torch.optim.Adam(list(qf1.parameters()) + list(qf2.parameters()), lr=args.q_lr)
@@ -115,7 +100,7 @@ if __name__ == "__main__":
     buf = {"obs": np.zeros((n, OBS), np.float32), "next_obs": np.zeros((n, OBS), np.float32),
            "actions": np.zeros((n, ACT), np.float32), "rewards": np.zeros(n, np.float32),
            "terms": np.zeros(n, np.float32)}
-    step, buf_size, best = 0, 0, -1.0
+    step, buf_size, best, previous_wall_s = 0, 0, -1.0, 0.0
     modules = {"actor": actor, "qf1": qf1, "qf2": qf2, "qf1_target": qf1_target, "qf2_target": qf2_target,
                "q_optimizer": q_optimizer, "actor_optimizer": actor_optimizer, "alpha_optimizer": alpha_optimizer}
     if resume:
@@ -124,6 +109,7 @@ if __name__ == "__main__":
         with torch.no_grad():
             log_alpha.copy_(resume["log_alpha"])
         buf, step, buf_size, best = resume["buf"], resume["step"], resume["buf_size"], resume["best"]
+        previous_wall_s = resume.get("wall_s", 0.0)  # wall-clock before this process
         # A larger budget grows a buffer that was cut to the old one (and so never wrapped: step == its size).
         buf = {key: np.concatenate([v, np.zeros((n - len(v),) + v.shape[1:], v.dtype)]) for key, v in buf.items()}
         torch.set_rng_state(resume["rng"]["torch"])
@@ -143,7 +129,8 @@ if __name__ == "__main__":
     def save_checkpoint():
         state = {key: module.state_dict() for key, module in modules.items()}
         state.update(args=vars(args), log_alpha=log_alpha.detach(), buf=buf, step=step, buf_size=buf_size,
-                     best=best, rng={"torch": torch.get_rng_state(), "numpy": np.random.get_state()})
+                     best=best, wall_s=previous_wall_s + time.time() - start,
+                     rng={"torch": torch.get_rng_state(), "numpy": np.random.get_state()})
         torch.save(state, os.path.join(run_dir, "checkpoint.pt.tmp"))
         os.replace(os.path.join(run_dir, "checkpoint.pt.tmp"), os.path.join(run_dir, "checkpoint.pt"))
 
@@ -204,11 +191,16 @@ if __name__ == "__main__":
                         tp.mul_(1 - args.tau).add_(args.tau * p)
 
         if step % args.eval_every == 0 or step == args.total_timesteps:
-            success, progress = evaluate(actor, args.eval_episodes, seed=10_000 + args.seed)
+            with torch.no_grad():
+                progresses, successes, _ = ppo.evaluate(  # the task itself, the deterministic tanh-mean action
+                    lambda o: actor(torch.as_tensor(o, dtype=torch.float32))[2].numpy(), TASK, args.eval_episodes,
+                    seed=10_000 + args.seed)
+            success, progress = successes.mean(), progresses.mean()
             sps = (step - steps_at_start) / (time.time() - start)
             recent = float(np.mean(returns[-50:])) if returns else float("nan")
             with open(os.path.join(run_dir, "eval.csv"), "a") as f:
-                f.write(f"{step},{success:.4f},{progress:.4f},{recent:.2f},{alpha:.4f},{time.time() - start:.1f}\n")
+                f.write(f"{step},{success:.4f},{progress:.4f},{recent:.2f},{alpha:.4f},"
+                        f"{previous_wall_s + time.time() - start:.1f}\n")
             print(f"step {step:,}: success {success:.2f}, progress {progress:.2f} m, training return {recent:.1f}, "
                   f"alpha {alpha:.3f}, SPS {sps:.0f}", flush=True)
             if success > best:
