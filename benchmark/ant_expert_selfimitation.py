@@ -31,9 +31,10 @@ ENV_ID = "faopd_envs:AntGoal-v0"
 def rollouts(agent, envs, noise_std, rng, seed, group):
     """One episode per env (the task's episodes always last 100 steps), `group` consecutive envs from the same
     initial state and goal: observations, executed actions, and the first step at which each episode is within
-    reach of the goal (-1: never)."""
+    reach of the goal (-1: never) and the closest it came."""
     obs, _ = envs.reset(seed=[seed + i // group for i in range(envs.num_envs)])
     observations, actions, first_success = [], [], np.full(envs.num_envs, -1)
+    closest = np.full(envs.num_envs, np.inf)
     for t in range(100):
         mean = agent.act(obs)
         action = np.clip(mean + noise_std * rng.standard_normal(mean.shape), -1.0, 1.0)
@@ -43,7 +44,10 @@ def rollouts(agent, envs, noise_std, rng, seed, group):
         newly = (np.asarray(infos["success"], dtype=bool) | np.asarray(infos.get("final_info", {}).get(
             "success", np.zeros(envs.num_envs, dtype=bool)), dtype=bool)) & (first_success < 0)
         first_success[newly] = t
-    return np.stack(observations, 1), np.stack(actions, 1), first_success  # (envs, 100, ·)
+        ended = trunc | term  # an ended episode's info is in final_info (the reset's info holds no distance)
+        distance = np.where(ended, infos.get("final_info", {}).get("distance", np.inf), infos.get("distance", np.inf))
+        closest = np.minimum(closest, distance)
+    return np.stack(observations, 1), np.stack(actions, 1), first_success, closest  # (envs, 100, ·)
 
 
 def main():
@@ -56,6 +60,11 @@ def main():
     parser.add_argument("--keep-within", type=int, default=100, help="keep episodes that succeed by this step")
     parser.add_argument("--best-of", type=int, default=1, help="noisy episodes per initial state and goal, of "
                         "which only the earliest to succeed is kept (1: every successful episode)")
+    parser.add_argument("--keep-top", type=int, default=0, help="with --best-of: keep this many episodes of each "
+                        "group, the earliest to succeed first, then the closest to the goal, successful or not "
+                        "(0: the earliest successful one)")
+    parser.add_argument("--window", type=int, default=0, help="regress on the kept episodes of the last this "
+                        "many iterations (0: of all)")
     parser.add_argument("--gradient-steps", type=int, default=2000)
     parser.add_argument("--batch-size", type=int, default=256)
     parser.add_argument("--learning-rate", type=float, default=1e-4)
@@ -89,17 +98,20 @@ def main():
         f.write(f"0,0,0,,{best:.4f},0.0\n")
     print(f"iteration 0 (the model as given): success {best:.2f}", flush=True)
     for iteration in range(1, args.iterations + 1):
-        obs, actions, first_success = rollouts(agent, envs, noise_std, rng, seed=1_000_000 * iteration + args.seed,
+        obs, actions, first_success, closest = rollouts(agent, envs, noise_std, rng, seed=1_000_000 * iteration + args.seed,
                                                group=args.best_of)
         keep = (first_success >= 0) & (first_success < args.keep_within)
         arrival = np.where(keep, first_success, 10**6).reshape(-1, args.best_of)
         earliest = np.zeros_like(arrival, dtype=bool)  # per group, the earliest arrival (if any arrived)
         earliest[np.arange(len(arrival)), arrival.argmin(1)] = True
         keep &= earliest.reshape(-1)
+        if args.keep_top:  # rank every episode of a group: arrival step if it arrived, else 100 + closest approach
+            rank = np.where(first_success >= 0, first_success, 100 + closest).reshape(-1, args.best_of)
+            keep = (np.argsort(np.argsort(rank, 1), 1) < args.keep_top).reshape(-1)
         kept_obs.append(obs[keep].reshape(-1, obs.shape[-1]))
         kept_actions.append(actions[keep].reshape(-1, actions.shape[-1]))
-        x = agent.normalize(np.concatenate(kept_obs))
-        y = torch.as_tensor(np.concatenate(kept_actions), dtype=torch.float32)
+        x = agent.normalize(np.concatenate(kept_obs[-args.window:]))
+        y = torch.as_tensor(np.concatenate(kept_actions[-args.window:]), dtype=torch.float32)
         for _ in range(args.gradient_steps):
             idx = torch.randint(0, len(x), (args.batch_size,))
             loss = ((agent.actor_mean(x[idx]) - y[idx]) ** 2).mean()
