@@ -112,12 +112,21 @@ def expand(grid):
     return runs
 
 
+def committed_dir(run, root):
+    """Where the report keeps a finished run's compact logs (committed with the results)."""
+    return os.path.join(root, "benchmark", "results", run.study, "runs", run.run_id)
+
+
 def run_state(run, root):
-    """('finished' | 'interrupted' | 'new', run folder or None). The newest matching folder decides."""
+    """('finished' | 'committed' | 'interrupted' | 'new', folder or None). The newest matching folder under runs/
+    decides; 'committed': no finished folder there, but the run's compact logs are in the grid's results (made
+    on another machine, or copied in), so it is not run again (delete that folder to redo it)."""
     folders = sorted(glob.glob(os.path.join(root, run.run_glob)), key=os.path.getmtime)
     for folder in reversed(folders):
         if os.path.exists(os.path.join(folder, "final.json")):
             return "finished", folder
+    if os.path.exists(os.path.join(committed_dir(run, root), "final.json")):
+        return "committed", committed_dir(run, root)
     for folder in reversed(folders):
         if os.path.exists(os.path.join(folder, "checkpoint.pt")):
             return "interrupted", folder

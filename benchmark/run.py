@@ -11,7 +11,9 @@ run from the repository root with `--exp-name {study}-{algorithm}{override} --se
 `runs/{env}__{study}-{algorithm}{override}__{seed}__{time}/` as usual. Its stdout/stderr go to
 `runs/benchmark/{study}/logs/{run_id}.log`.
 
-Resuming: a run whose folder holds `final.json` is finished and skipped; one whose folder holds only
+Resuming: a run whose folder holds `final.json` is finished and skipped, and so is one whose compact logs the
+report has put in benchmark/results/{study}/runs/{run_id}/ (committed; runs/ itself does not travel between
+machines: delete that folder to redo the run); one whose folder holds only
 `checkpoint.pt` (killed, interrupted) is continued with `--resume <folder>/checkpoint.pt`. So re-running the
 same command after an interruption finishes the grid without repeating work.
 
@@ -40,6 +42,7 @@ from grid import REPO, Run, expand, load_grid, log_rel_of, run_state  # noqa: E4
 
 COMPACT_OUTPUTS = ("final.json", "eval.csv")          # what a remote run sends back
 ELSEWHERE = "elsewhere"                               # a run another runner holds: skipped, not failed
+DONE = ("finished", "committed")                      # run_state's states that are not run again
 
 
 def command_for(run, root):
@@ -101,7 +104,7 @@ def run_local(runs, workers, workdir):
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
                 return ELSEWHERE
-            if run_state(run, workdir)[0] == "finished":  # by another runner, since this one started
+            if run_state(run, workdir)[0] in DONE:  # by another runner, since this one started
                 return 0
             return run_command(command_for(run, workdir), run.run_glob, log_rel_of(run), workdir, REPO)[0]
 
@@ -216,13 +219,15 @@ def main(argv=None):
     if missing:
         raise SystemExit(f"error: grid {grid.STUDY} needs {', '.join(missing)}, which this checkout lacks")
     states = {r.run_id: run_state(r, workdir)[0] for r in runs}
-    todo = [r for r in runs if states[r.run_id] != "finished"]
-    print(f"grid {grid.STUDY}: {len(runs)} runs, {len(runs) - len(todo)} finished, "
+    todo = [r for r in runs if states[r.run_id] not in DONE]
+    committed = sum(states[r.run_id] == "committed" for r in runs)
+    print(f"grid {grid.STUDY}: {len(runs)} runs, {len(runs) - len(todo)} finished"
+          + (f" ({committed} only in benchmark/results/{grid.STUDY}/runs/)" if committed else "") + ", "
           f"{sum(states[r.run_id] == 'interrupted' for r in todo)} to resume, "
           f"{sum(states[r.run_id] == 'new' for r in todo)} new", flush=True)
     if args.dry_run:
         for r in runs:
-            mark = "# finished: " if states[r.run_id] == "finished" else ""
+            mark = "# finished: " if states[r.run_id] in DONE else ""
             print(mark + " ".join(shlex.quote(a) for a in command_for(r, workdir)))
         return 0
     if todo:

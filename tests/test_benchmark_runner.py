@@ -413,3 +413,27 @@ def test_report_reads_and_writes_under_its_workdir(tmp_path):
     proc = subprocess.run([sys.executable, os.path.join(ROOT, "benchmark", "report.py"), grid, "--workdir",
                            str(tmp_path / "nope")], capture_output=True, text=True, timeout=120)
     assert proc.returncode != 0 and "error: --workdir" in proc.stderr and "is not a folder" in proc.stderr
+
+
+def test_runs_committed_with_the_results_are_not_run_again(tmp_path):
+    """runs/ does not travel between machines, the committed compact logs do: a run whose final.json is in
+    benchmark/results/{study}/runs/{id}/ counts as finished; a finished folder under runs/ still comes first."""
+    grid = write_grid(tmp_path / "c.py", "committed", {"a": "ppo.py --no-such-flag"}, {"Hopper-v5": {}}, [1, 2])
+    runs = runner.expand(runner.load_grid(grid))
+    for run in runs:
+        copy = tmp_path / "benchmark" / "results" / "committed" / "runs" / run.run_id
+        copy.mkdir(parents=True)
+        (copy / "final.json").write_text("{}")
+        assert runner.run_state(run, str(tmp_path)) == ("committed", str(copy))
+    proc = run_runner(grid, tmp_path, "--no-report")  # were either run, its bad flag would fail it
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "2 runs, 2 finished (2 only in benchmark/results/committed/runs/), 0 to resume, 0 new" in proc.stdout
+    assert not glob.glob(str(tmp_path / "runs" / "Hopper-v5__*"))
+    os.remove(tmp_path / "benchmark" / "results" / "committed" / "runs" / runs[1].run_id / "final.json")
+    proc = run_runner(grid, tmp_path, "--dry-run")
+    assert "2 runs, 1 finished (1 only in" in proc.stdout and "1 new" in proc.stdout
+    assert f"# finished: python ppo.py --no-such-flag --env-id Hopper-v5 --exp-name committed-a --seed 1" in proc.stdout
+    local = tmp_path / "runs" / "Hopper-v5__committed-a__1__1"
+    local.mkdir(parents=True)
+    (local / "final.json").write_text("{}")
+    assert runner.run_state(runs[0], str(tmp_path)) == ("finished", str(local))
