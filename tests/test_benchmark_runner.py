@@ -432,7 +432,7 @@ def test_runs_committed_with_the_results_are_not_run_again(tmp_path):
     os.remove(tmp_path / "benchmark" / "results" / "committed" / "runs" / runs[1].run_id / "final.json")
     proc = run_runner(grid, tmp_path, "--dry-run")
     assert "2 runs, 1 finished (1 only in" in proc.stdout and "1 new" in proc.stdout
-    assert f"# finished: python ppo.py --no-such-flag --env-id Hopper-v5 --exp-name committed-a --seed 1" in proc.stdout
+    assert "# finished: python ppo.py --no-such-flag --env-id Hopper-v5 --exp-name committed-a --seed 1" in proc.stdout
     local = tmp_path / "runs" / "Hopper-v5__committed-a__1__1"
     local.mkdir(parents=True)
     (local / "final.json").write_text("{}")
