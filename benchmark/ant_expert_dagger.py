@@ -27,6 +27,7 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import faopd_envs  # noqa: E402 (the task and its planner)
 import ppo  # noqa: E402 (the student's network, its saving and the task's evaluation)
+from ant_expert_selfimitation import regress  # noqa: E402 (the student's regression, the same loop)
 
 ENV_ID = "faopd_envs:AntGoal-v0"
 
@@ -94,12 +95,7 @@ def main():
         if iteration == 0:  # the normaliser from the planner's own states, then fixed
             student.obs_rms.update(data_obs)
         x, y = student.normalize(data_obs), torch.as_tensor(data_labels)
-        for _ in range(args.gradient_steps):
-            idx = torch.randint(0, len(x), (args.batch_size,))
-            loss = ((student.actor_mean(x[idx]) - y[idx]) ** 2).mean()
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
+        loss = regress(student.actor_mean, optimizer, x, y, args.gradient_steps, args.batch_size)
         progresses, successes, _ = ppo.evaluate(lambda o: student.act(o), model_args, args.eval_episodes,
                                                 seed=10_000 + args.seed)
         success, progress = successes.mean(), progresses.mean()

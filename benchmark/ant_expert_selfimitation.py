@@ -50,6 +50,17 @@ def rollouts(agent, envs, noise_std, rng, seed, group):
     return np.stack(observations, 1), np.stack(actions, 1), first_success, closest  # (envs, 100, ·)
 
 
+def regress(net, optimizer, x, y, steps, batch_size):
+    """`steps` Adam steps of the mean squared error of net(x) against y on random minibatches; the last loss."""
+    for _ in range(steps):
+        idx = torch.randint(0, len(x), (batch_size,))
+        loss = ((net(x[idx]) - y[idx]) ** 2).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    return loss
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--init-model", required=True, help="a ppo.py model of the task")
@@ -98,26 +109,18 @@ def main():
         f.write(f"0,0,0,,{best:.4f},0.0\n")
     print(f"iteration 0 (the model as given): success {best:.2f}", flush=True)
     for iteration in range(1, args.iterations + 1):
-        obs, actions, first_success, closest = rollouts(agent, envs, noise_std, rng, seed=1_000_000 * iteration + args.seed,
-                                               group=args.best_of)
-        keep = (first_success >= 0) & (first_success < args.keep_within)
-        arrival = np.where(keep, first_success, 10**6).reshape(-1, args.best_of)
-        earliest = np.zeros_like(arrival, dtype=bool)  # per group, the earliest arrival (if any arrived)
-        earliest[np.arange(len(arrival)), arrival.argmin(1)] = True
-        keep &= earliest.reshape(-1)
-        if args.keep_top:  # rank every episode of a group: arrival step if it arrived, else 100 + closest approach
-            rank = np.where(first_success >= 0, first_success, 100 + closest).reshape(-1, args.best_of)
-            keep = (np.argsort(np.argsort(rank, 1), 1) < args.keep_top).reshape(-1)
+        obs, actions, first_success, closest = rollouts(agent, envs, noise_std, rng, group=args.best_of,
+                                                        seed=1_000_000 * iteration + args.seed)
+        # each episode's place in its group: arrival step if it arrived in time, else 100 + its closest approach
+        arrived = (first_success >= 0) & (first_success < args.keep_within)
+        rank = np.where(arrived, first_success, 100 + closest).reshape(-1, args.best_of)
+        place = np.argsort(np.argsort(rank, 1, kind="stable"), 1).reshape(-1)  # 0: the group's best
+        keep = place < args.keep_top if args.keep_top else arrived & (place == 0)
         kept_obs.append(obs[keep].reshape(-1, obs.shape[-1]))
         kept_actions.append(actions[keep].reshape(-1, actions.shape[-1]))
         x = agent.normalize(np.concatenate(kept_obs[-args.window:]))
         y = torch.as_tensor(np.concatenate(kept_actions[-args.window:]), dtype=torch.float32)
-        for _ in range(args.gradient_steps):
-            idx = torch.randint(0, len(x), (args.batch_size,))
-            loss = ((agent.actor_mean(x[idx]) - y[idx]) ** 2).mean()
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
+        loss = regress(agent.actor_mean, optimizer, x, y, args.gradient_steps, args.batch_size)
         success = evaluate()
         with open(os.path.join(run_dir, "eval.csv"), "a") as f:
             f.write(f"{iteration},{keep.sum()},{len(x) // 100},{(first_success >= 0).mean():.3f},{success:.4f},"
