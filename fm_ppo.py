@@ -1432,6 +1432,10 @@ if __name__ == "__main__":
         if args.variant == "a2c":
             writer.add_scalar("charts/actor_learning_rate", optimizer.param_groups[1]["lr"], global_step)
             writer.add_scalar("losses/q_loss", q_loss.item(), global_step)
+            # the step the actor took on the last minibatch: −∂Q/∂a through the Euler chain, after the clip; Adam
+            # moves a weight by ≈ lr·g/(|g| + ε), so per-weight gradients far below --adam-eps barely move it
+            actor_grads = [w.grad.flatten() for w in agent.velocity_net.parameters() if w.grad is not None]
+            writer.add_scalar("losses/actor_grad_norm", torch.cat(actor_grads).norm().item(), global_step)
         else:
             writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
             writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)

@@ -105,6 +105,7 @@ def test_fm_a2c_learns_a_contextual_bandit(tmp_path, fake_env_demos):
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
     assert scalar_series(run_dir, "losses/q_loss")
+    assert min(scalar_series(run_dir, "losses/actor_grad_norm")) > 0  # the diagnostic of an actor that stalls
     (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
     assert float(final["return_mean"]) > -0.05, final
 
