@@ -158,6 +158,10 @@ class Args:
     """VAIL: initial bottleneck coefficient β"""
     gp_lambda: float = 10.0
     """WAIL: weight of the gradient penalty (‖∇f‖ − 1)² at random expert/agent interpolates"""
+    wail_center: bool = False
+    """WAIL: pay f − ½(mean f on the expert pairs + mean f on the rollout's), before the clip: the critic's loss
+    is blind to a constant, so its level drifts until the clip pays every pair alike (README 'Adversarial
+    baselines')"""
     norm_init_from_demos: bool = True
     """start the running observation statistics from the expert states (as faopd_ppo.py)"""
     logit_clip: float = 5.0
@@ -636,14 +640,17 @@ def discriminator_loss(disc, agent, expert, agent_batch, args, vail_beta):
 
 
 @torch.no_grad()
-def reward_logit(disc, agent, s, a, s_next, term, args):
+def reward_logit(disc, agent, s, a, s_next, term, args, expert_pairs=None):
     """The per-pair reward before clip/offset: logit of D (GAIL, VAIL with the code's mean), −log(1 − D)
-    with --gail-reward softplus, the critic value (WAIL), or f − log π (AIRL)."""
+    with --gail-reward softplus, the critic value (WAIL; with --wail-center less the midpoint of its means on
+    `expert_pairs` and on these pairs), or f − log π (AIRL)."""
     if args.variant == "airl":
         return airl_logit(disc, agent, s, a, s_next, term, args.gamma)
     out = disc(s, a, sample=False)[0] if args.variant == "vail" else disc(s, a)
     if args.variant in ("gail", "vail") and args.gail_reward == "softplus":
         return F.softplus(out)
+    if args.variant == "wail" and args.wail_center:  # the midpoint is the critic's 0, as D = ½ is the logit's
+        return out - 0.5 * (disc(*expert_pairs[:2]).mean() + out.mean())
     return out
 
 
@@ -743,7 +750,7 @@ def check_args(args):
                        "> 0": "disc_lr", "finite": "reward_offset"})
     check_unused(args, [(args.variant == "vail", "--variant vail", "vail_z_dim vail_info_constraint vail_beta_lr "
                                                                   "vail_beta_init"),
-                        (args.variant == "wail", "--variant wail", "gp_lambda"),
+                        (args.variant == "wail", "--variant wail", "gp_lambda wail_center"),
                         (args.variant in ("gail", "vail"), "--variant gail or vail", "gail_reward")])
 
 
@@ -1080,7 +1087,10 @@ if __name__ == "__main__":
         # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
         # is after its update.
         with torch.no_grad():
-            logit = reward_logit(disc, agent, *discriminator_pairs(*rollout_pairs, 1), args)
+            expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,  # WAIL's centre
+                                               agent.normalize(expert_next_obs), expert_terms,
+                                               num_expert_terminations) if args.wail_center else None
+            logit = reward_logit(disc, agent, *discriminator_pairs(*rollout_pairs, 1), args, expert_pairs)
         # >>> shared: learned-reward
         # `logit`: the rollout's pairs, then the absorbing pair (last row).
         learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit

@@ -73,6 +73,27 @@ def test_wail_gradient_penalty_zero_for_1_lipschitz_critic_positive_otherwise():
     assert abs(gp.gradient_penalty(steep, x_e, x_a).item() - 4.0) < 1e-4
 
 
+def test_wail_center_pays_the_critic_less_its_midpoint_whatever_its_level():
+    """--wail-center: the reward f − ½(mean f_expert + mean f_agent) puts the midpoint of the two means at 0, and a
+    constant added to the critic (which its loss cannot see) changes nothing; without it the constant passes."""
+    torch.manual_seed(3)
+    expert, agent_pairs = fixed_batches(64)
+    for center in (True, False):
+        args = gp.Args(variant="wail", disc_hidden_size=16, wail_center=center)
+        disc = gp.Discriminator(OBS, ACT, args)
+        with torch.no_grad():
+            f_expert, f_agent = disc(*expert[:2]), disc(*agent_pairs[:2])
+        before = gp.reward_logit(disc, None, *agent_pairs, args, expert_pairs=expert)
+        with torch.no_grad():
+            disc.f[-1].bias += 30.0
+        after = gp.reward_logit(disc, None, *agent_pairs, args, expert_pairs=expert)
+        if center:
+            expected = f_agent - (f_expert.mean() + f_agent.mean()) / 2
+            assert torch.allclose(before, expected, atol=1e-5) and torch.allclose(after, before, atol=1e-4)
+        else:
+            assert torch.allclose(before, f_agent) and torch.allclose(after, before + 30.0, atol=1e-4)
+
+
 def test_vail_coefficient_rises_when_kl_exceeds_target():
     args = gp.Args(variant="vail", vail_info_constraint=0.5, vail_beta_lr=0.1)
     assert gp.vail_beta_update(1.0, kl=2.0, args=args) == pytest.approx(1.15)
@@ -80,9 +101,10 @@ def test_vail_coefficient_rises_when_kl_exceeds_target():
     assert gp.vail_beta_update(0.0, kl=0.1, args=args) == 0.0  # the dual variable stays ≥ 0
 
 
-@pytest.mark.parametrize("variant", ["gail", "vail", "wail", "airl"])
+@pytest.mark.parametrize("variant", [["gail"], ["vail"], ["wail"], ["wail", "--wail-center"], ["airl"]],
+                         ids=["gail", "vail", "wail", "wail-center", "airl"])
 def test_variant_end_to_end(tmp_path, hopper_demo, variant):
-    proc = run_script("gail_ppo.py", "--variant", variant, "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
+    proc = run_script("gail_ppo.py", "--variant", *variant, "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
                       *TINY, "--total-timesteps", "256", "--eval-every", "0", "--disc-epochs", "2", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
