@@ -26,11 +26,14 @@ COLUMNS = {  # header: tensorboard tag
     "expl. var.": "losses/explained_variance",
     "D_expert": "teacher/D_expert",
     "D_agent": "teacher/D_agent",
+    "f_expert": "teacher/critic_expert",  # WAIL's critic, whose level its loss does not fix
+    "f_agent": "teacher/critic_agent",
     "reward mean": "teacher/reward_mean",
     "reward std": "teacher/reward_std",
     "clip binds": "teacher/logit_clip_fraction",
     "r_abs": "teacher/reward_absorbing",
     "AD loss": "losses/action_distillation",
+    "actor grad": "losses/actor_grad_norm",  # FM-A2C: the actor's step on −Q
     "teacher s/it": "teacher/seconds_per_iteration",
     "SPS": "charts/SPS",
 }
