@@ -1058,11 +1058,10 @@ if __name__ == "__main__":
         rollout_pairs = (agent.normalize(raw_obs.reshape(-1, obs_dim)), env_actions.reshape(-1, act_dim),
                          agent.normalize(raw_next_obs.reshape(-1, obs_dim)), terms.reshape(-1))
         num_agent_terminations = int(terms.sum()) if args.absorbing else 0
+        # Expert states go through the student's normaliser, without updating it (the update's and WAIL's centre).
+        expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,
+                                           agent.normalize(expert_next_obs), expert_terms, num_expert_terminations)
         if (iteration - 1) % args.reward_update_freq == 0:
-            # Expert states go through the student's normaliser, without updating it.
-            expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,
-                                               agent.normalize(expert_next_obs), expert_terms,
-                                               num_expert_terminations)
             agent_pairs = discriminator_pairs(*rollout_pairs, num_agent_terminations)
             n_expert, n_agent = len(expert_pairs[0]), len(agent_pairs[0])
             mb = min(args.disc_batch_size, n_expert, n_agent)  # equal sizes: WAIL interpolates pairs
@@ -1087,9 +1086,6 @@ if __name__ == "__main__":
         # Reward of the whole rollout (and of the absorbing pair, the last row) with the discriminator as it
         # is after its update.
         with torch.no_grad():
-            expert_pairs = discriminator_pairs(agent.normalize(expert_obs), expert_actions,  # WAIL's centre
-                                               agent.normalize(expert_next_obs), expert_terms,
-                                               num_expert_terminations) if args.wail_center else None
             logit = reward_logit(disc, agent, *discriminator_pairs(*rollout_pairs, 1), args, expert_pairs)
         # >>> shared: learned-reward
         # `logit`: the rollout's pairs, then the absorbing pair (last row).
