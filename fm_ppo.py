@@ -825,14 +825,17 @@ def log_prob(agent, s, actions, chains, probes, args):
     return cnf_log_prob(agent, s, actions, probes if args.trace == "hutchinson" else None)
 
 
-def a2c_losses(agent, s, actions, returns):
+def a2c_losses(agent, s, executed_actions, returns, action_low, action_high):
     """FM-A2C's actor and Q losses on a minibatch: the actor's fresh sample, reparameterised through the K Euler
-    steps, climbs Q, whose weights are frozen for this term (−Q(s, a_θ)); Q fits the GAE returns at the taken
-    (sampled) actions."""
+    steps and clipped to the action bounds as the env clips it, climbs Q, whose weights are frozen for this term
+    (−Q(s, clip(a_θ))); Q fits the GAE returns at the executed (clipped) actions. Both inside the bounds, as in the
+    reference code: an unclipped sample climbs Q where it has never seen an action, and ran away there (to |a| ≈ 10⁴
+    in a 500k-step Maze2d run, every action clipped to one corner, Q's tanh saturated, the gradient ≈ 0)."""
     a_new = agent.sample(s, agent.noise_scale * torch.randn(len(s), agent.act_dim))[:, -1]
+    a_new = torch.clamp(a_new, action_low, action_high)
     frozen_q = {name: w.detach() for name, w in agent.q_net.named_parameters()}
     actor_loss = -torch.func.functional_call(agent.q_net, frozen_q, (torch.cat([s, a_new], 1),)).mean()
-    q_loss = 0.5 * ((agent.q_net(torch.cat([s, actions], 1)).view(-1) - returns) ** 2).mean()
+    q_loss = 0.5 * ((agent.q_net(torch.cat([s, executed_actions], 1)).view(-1) - returns) ** 2).mean()
     return actor_loss, q_loss
 
 
@@ -1371,6 +1374,9 @@ if __name__ == "__main__":
                                              None if b_chains is None else b_chains[i:i + args.minibatch_size],
                                              b_probes[i:i + args.minibatch_size], args).detach()
                                     for i in range(0, args.batch_size, args.minibatch_size)])
+        else:  # FM-A2C's Q sees the actions the env executed, and its actor's samples clipped to the same bounds
+            b_env_actions = env_actions.reshape((-1, act_dim))
+            action_bounds = torch.as_tensor(action_low), torch.as_tensor(action_high)
 
         b_inds = np.arange(args.batch_size)
         clipfracs, ratios_at_start, ad_losses = [], None, []
@@ -1381,7 +1387,8 @@ if __name__ == "__main__":
                 newvalue = agent.get_value(b_obs[mb_inds]).view(-1)
                 v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
                 if args.variant == "a2c":
-                    pg_loss, q_loss = a2c_losses(agent, b_obs[mb_inds], b_actions[mb_inds], b_returns[mb_inds])
+                    pg_loss, q_loss = a2c_losses(agent, b_obs[mb_inds], b_env_actions[mb_inds], b_returns[mb_inds],
+                                                 action_bounds[0], action_bounds[1])
                     loss = pg_loss + (v_loss + q_loss) * args.vf_coef
                     approx_kl = torch.zeros(())  # no ratio: --target-kl never stops FM-A2C
                 else:

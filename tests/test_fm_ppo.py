@@ -124,12 +124,32 @@ def test_fm_a2c_actor_learning_rate_is_its_own_and_anneals_with_the_critics(tmp_
 
 def test_fm_a2c_actor_term_moves_the_actor_not_q():
     agent, _ = smooth_agent(2, steps=3, variant="a2c")
-    actor_loss, q_loss = fm_ppo.a2c_losses(agent, torch.randn(8, 3), torch.randn(8, 2), torch.randn(8))
+    low, high = torch.full((2,), -1e3), torch.full((2,), 1e3)  # bounds no sample reaches
+    actor_loss, q_loss = fm_ppo.a2c_losses(agent, torch.randn(8, 3), torch.randn(8, 2), torch.randn(8), low, high)
     actor_loss.backward()
     assert all(w.grad is None for w in agent.q_net.parameters())  # Q frozen for the actor's term
     assert all(w.grad is not None and w.grad.abs().sum() > 0 for w in agent.velocity_net.parameters())
     q_loss.backward()
     assert all(w.grad is not None for w in agent.q_net.parameters())
+
+
+def test_fm_a2c_climbs_q_at_clipped_samples_and_fits_q_at_the_executed_actions():
+    """Q is only ever fitted inside the bounds, so the actor's sample is clipped to them before Q: a flow that
+    sends every sample to +50 is scored at the bound, and gets no push further out."""
+    agent, _ = smooth_agent(2, steps=3, variant="a2c")
+    with torch.no_grad():
+        agent.velocity_net[-1].weight.zero_()
+        agent.velocity_net[-1].bias.fill_(50.0)
+    s, executed, returns = torch.randn(8, 3), torch.rand(8, 2) * 2 - 1, torch.randn(8)
+    low, high = torch.tensor([-1.0, -0.5]), torch.tensor([1.0, 0.5])
+    actor_loss, q_loss = fm_ppo.a2c_losses(agent, s, executed, returns, low, high)
+    with torch.no_grad():
+        q_at_bound = agent.q_net(torch.cat([s, high.expand(8, 2)], 1)).mean()
+        q_fit = 0.5 * ((agent.q_net(torch.cat([s, executed], 1)).view(-1) - returns) ** 2).mean()
+    assert actor_loss.item() == pytest.approx(-q_at_bound.item(), abs=1e-6)
+    assert q_loss.item() == pytest.approx(q_fit.item(), abs=1e-6)
+    actor_loss.backward()
+    assert all(w.grad is None or w.grad.abs().max() == 0 for w in agent.velocity_net.parameters())
 
 
 def test_fm_ppo_with_action_distillation_on_the_learned_reward(tmp_path, hopper_demo):
