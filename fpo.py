@@ -1286,6 +1286,8 @@ if __name__ == "__main__":
         writer.add_scalar("losses/ratio_deviation_at_start", (ratios_at_start - 1).abs().max().item(), global_step)
         writer.add_scalar("losses/clipfrac_at_start",
                           ((ratios_at_start - 1).abs() > args.clip_coef).float().mean().item(), global_step)
+        # the share of the sampled actions' components that the env's bounds clip: a flow has no bound of its own
+        writer.add_scalar("charts/action_clip_fraction", (actions != env_actions).float().mean().item(), global_step)
         # >>> shared: iteration-end
         sps = int((global_step - steps_at_start) / (time.time() - start_time - time_outside_training))
         writer.add_scalar("charts/SPS", sps, global_step)

@@ -34,6 +34,7 @@ COLUMNS = {  # header: tensorboard tag
     "r_abs": "teacher/reward_absorbing",
     "AD loss": "losses/action_distillation",
     "actor grad": "losses/actor_grad_norm",  # FM-A2C: the actor's step on −Q
+    "action clipped": "charts/action_clip_fraction",  # the flow heads: components outside the action bounds
     "teacher s/it": "teacher/seconds_per_iteration",
     "SPS": "charts/SPS",
 }

@@ -106,6 +106,8 @@ def test_fm_a2c_learns_a_contextual_bandit(tmp_path, fake_env_demos):
     (run_dir,) = run_dirs(tmp_path)
     assert scalar_series(run_dir, "losses/q_loss")
     assert min(scalar_series(run_dir, "losses/actor_grad_norm")) > 0  # the diagnostic of an actor that stalls
+    # the first rollout's samples ≈ a_0 ~ N(0, 1) (a near-zero velocity at init): P(|a_i| > 1) ≈ 0.32 are clipped
+    assert 0.2 < scalar_series(run_dir, "charts/action_clip_fraction")[0] < 0.45
     (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
     assert float(final["return_mean"]) > -0.05, final
 

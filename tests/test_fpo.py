@@ -50,6 +50,8 @@ def test_the_ratio_is_one_before_the_first_update_unless_draws_are_fresh(tmp_pat
     deviation = scalar_series(run_dir, "losses/ratio_deviation_at_start")
     clipped = scalar_series(run_dir, "losses/clipfrac_at_start")
     assert len(deviation) == 2 and scalar_series(run_dir, "losses/clipfrac")
+    # the first rollout's samples ≈ a_0 ~ N(0, 1) (a near-zero velocity at init): P(|a_i| > 1) ≈ 0.32 are clipped
+    assert 0.2 < scalar_series(run_dir, "charts/action_clip_fraction")[0] < 0.45
     if fresh_draws:  # the reference's defect: most ratios already outside the 0.05 clip at identical weights
         assert min(clipped) > 0.5
     else:
