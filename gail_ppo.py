@@ -158,10 +158,10 @@ class Args:
     """VAIL: initial bottleneck coefficient β"""
     gp_lambda: float = 10.0
     """WAIL: weight of the gradient penalty (‖∇f‖ − 1)² at random expert/agent interpolates"""
-    wail_center: bool = False
+    wail_center: bool = True
     """WAIL: pay f − ½(mean f on the expert pairs + mean f on the rollout's), before the clip: the critic's loss
     is blind to a constant, so its level drifts until the clip pays every pair alike (README 'Adversarial
-    baselines')"""
+    baselines'); --no-wail-center pays f itself"""
     norm_init_from_demos: bool = True
     """start the running observation statistics from the expert states (as faopd_ppo.py)"""
     logit_clip: float = 5.0

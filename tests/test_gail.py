@@ -42,8 +42,10 @@ def test_discriminator_learns_separable_batches(variant):
         opt.step()
         losses.append(loss.item())
     assert sum(losses[-10:]) / 10 < losses[0] - 0.3, losses[::30]
-    r_expert = gp.reward_logit(disc, agent, *expert, args)
-    r_agent = gp.reward_logit(disc, agent, *agent_pairs, args)
+    # one call on both sets, as the script scores a rollout (WAIL's centre is one shift for the whole call)
+    rewards = gp.reward_logit(disc, agent, *(torch.cat(pair) for pair in zip(expert, agent_pairs)), args,
+                              expert_pairs=expert)
+    r_expert, r_agent = rewards[:len(expert[0])], rewards[len(expert[0]):]
     assert (r_expert.min() > r_agent.max()) or (r_expert > r_agent.median()).float().mean() > 0.98
 
 
@@ -101,8 +103,8 @@ def test_vail_coefficient_rises_when_kl_exceeds_target():
     assert gp.vail_beta_update(0.0, kl=0.1, args=args) == 0.0  # the dual variable stays ≥ 0
 
 
-@pytest.mark.parametrize("variant", [["gail"], ["vail"], ["wail"], ["wail", "--wail-center"], ["airl"]],
-                         ids=["gail", "vail", "wail", "wail-center", "airl"])
+@pytest.mark.parametrize("variant", [["gail"], ["vail"], ["wail"], ["wail", "--no-wail-center"], ["airl"]],
+                         ids=["gail", "vail", "wail", "wail-uncentred", "airl"])
 def test_variant_end_to_end(tmp_path, hopper_demo, variant):
     proc = run_script("gail_ppo.py", "--variant", *variant, "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
                       *TINY, "--total-timesteps", "256", "--eval-every", "0", "--disc-epochs", "2", cwd=tmp_path)
