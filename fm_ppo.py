@@ -829,8 +829,8 @@ def a2c_losses(agent, s, executed_actions, returns, action_low, action_high):
     """FM-A2C's actor and Q losses on a minibatch: the actor's fresh sample, reparameterised through the K Euler
     steps and clipped to the action bounds as the env clips it, climbs Q, whose weights are frozen for this term
     (−Q(s, clip(a_θ))); Q fits the GAE returns at the executed (clipped) actions. Both inside the bounds, as in the
-    reference code: an unclipped sample climbs Q where it has never seen an action, and ran away there (to |a| ≈ 10⁴
-    in a 500k-step Maze2d run, every action clipped to one corner, Q's tanh saturated, the gradient ≈ 0)."""
+    reference code, where Q has seen actions. The clip does not keep the actor inside: a sample that ∂Q/∂a pushes
+    past a bound gets no gradient back (charts/action_clip_fraction shows it; README "Flow-matching policies")."""
     a_new = agent.sample(s, agent.noise_scale * torch.randn(len(s), agent.act_dim))[:, -1]
     a_new = torch.clamp(a_new, action_low, action_high)
     frozen_q = {name: w.detach() for name, w in agent.q_net.named_parameters()}
