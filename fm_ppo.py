@@ -1124,6 +1124,7 @@ if __name__ == "__main__":
         optimizer = optim.Adam([{"params": critics}, {"params": agent.velocity_net.parameters(),
                                                      "lr": args.actor_learning_rate}],
                                lr=args.learning_rate, eps=args.adam_eps)
+        action_bounds = torch.as_tensor(action_low), torch.as_tensor(action_high)  # its actor's samples clipped
     else:
         optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=args.adam_eps)
     if args.reward == "fa-opd":
@@ -1374,9 +1375,8 @@ if __name__ == "__main__":
                                              None if b_chains is None else b_chains[i:i + args.minibatch_size],
                                              b_probes[i:i + args.minibatch_size], args).detach()
                                     for i in range(0, args.batch_size, args.minibatch_size)])
-        else:  # FM-A2C's Q sees the actions the env executed, and its actor's samples clipped to the same bounds
+        else:  # FM-A2C's Q sees the actions the env executed
             b_env_actions = env_actions.reshape((-1, act_dim))
-            action_bounds = torch.as_tensor(action_low), torch.as_tensor(action_high)
 
         b_inds = np.arange(args.batch_size)
         clipfracs, ratios_at_start, ad_losses = [], None, []
@@ -1388,7 +1388,7 @@ if __name__ == "__main__":
                 v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
                 if args.variant == "a2c":
                     pg_loss, q_loss = a2c_losses(agent, b_obs[mb_inds], b_env_actions[mb_inds], b_returns[mb_inds],
-                                                 action_bounds[0], action_bounds[1])
+                                                 *action_bounds)
                     loss = pg_loss + (v_loss + q_loss) * args.vf_coef
                     approx_kl = torch.zeros(())  # no ratio: --target-kl never stops FM-A2C
                 else:
