@@ -170,8 +170,14 @@ def main_table(records, grid):
             paper = PAPER.get(paper_method(algo) or "", {}).get(paper_task(task) or "")
             cells.append("–" if paper is None else fmt(paper, metric))
         lines.append(f"| {algo} | " + " | ".join(cells) + " |")
+    episodes = {}  # per task: the final evaluation's episode count(s)
+    for r in records:
+        episodes.setdefault(r["task"], set()).add(r.get("episodes", "?"))
+    counts = {" or ".join(sorted(map(str, n))) for n in episodes.values()}
+    per_run = counts.pop() if len(counts) == 1 else "; ".join(
+        f"{task} {' or '.join(map(str, sorted(n)))}" for task, n in episodes.items())
     note = ("\nOurs: final evaluation (deterministic mean action, separate episodes, "
-            f"{records[0]['episodes']} per run), mean ± std over seeds. Paper: its main table, at the paper's budgets "
+            f"{per_run} per run), mean ± std over seeds. Paper: its main table, at the paper's budgets "
             "(stated in the header), not at ours.\n")
     return "\n".join(lines) + "\n" + note
 
@@ -294,9 +300,11 @@ REFERENCE_ALGORITHM = "ppo-true-reward"  # the plain PPO: SPS ratios are taken a
 
 
 def runs_table(records):
-    reference = {r["task"]: np.median([q["sps_median"] for q in records
-                                       if q["task"] == r["task"] and q["algorithm"] == REFERENCE_ALGORITHM])
-                 for r in records if any(q["algorithm"] == REFERENCE_ALGORITHM for q in records)}
+    reference_sps = {}  # per task, the plain PPO runs' median SPS: tasks without one get no ratio
+    for q in records:
+        if q["algorithm"] == REFERENCE_ALGORITHM:
+            reference_sps.setdefault(q["task"], []).append(q["sps_median"])
+    reference = {task: np.median(values) for task, values in reference_sps.items()}
     lines = ["| run | budget | final score | sampled policy | episode length | best evaluation (step) | median SPS | "
              "SPS / plain PPO | wall-clock |", "|---|---|---|---|---|---|---|---|---|"]
     for r in records:

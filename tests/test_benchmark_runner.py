@@ -12,6 +12,8 @@ import socket
 import subprocess
 import sys
 import time
+import types
+import warnings
 
 import numpy as np
 import pytest
@@ -437,3 +439,21 @@ def test_runs_committed_with_the_results_are_not_run_again(tmp_path):
     local.mkdir(parents=True)
     (local / "final.json").write_text("{}")
     assert runner.run_state(runs[0], str(tmp_path)) == ("finished", str(local))
+
+
+def test_sps_ratio_only_where_the_task_has_a_plain_ppo_run():
+    """The runs table divides a run's SPS by its own task's plain-PPO median; a task without a plain-PPO run gets a
+    dash (it was numpy's 'Mean of empty slice' warning and a NaN), and the footnote names each task's episodes."""
+    def record(task, algorithm, seed, sps, episodes):
+        return {"task": task, "algorithm": algorithm, "run_id": f"{task}__{algorithm}__seed{seed}", "sps_median": sps,
+                "global_step": 1000, "return_mean": 1.0, "success_rate": 0.0, "wall_s": 60.0, "episodes": episodes}
+    records = [record("Hopper-v5", "ppo-true-reward", 1, 1000.0, 10), record("Hopper-v5", "ppo-true-reward", 2, 3000.0, 10),
+               record("Hopper-v5", "fa-opd", 1, 500.0, 10), record("faopd_envs:Maze2d-v0", "fa-opd", 1, 400.0, 50)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        table = report.runs_table(records)
+        main = report.main_table(records, types.SimpleNamespace(STUDY="s", TASKS={}, ALGORITHMS={}))
+    rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in table.splitlines() if "__seed" in line}
+    assert rows["Hopper-v5__fa-opd__seed1"][7] == "0.25"  # 500 / median(1000, 3000)
+    assert rows["faopd_envs:Maze2d-v0__fa-opd__seed1"][6:8] == ["400", "–"]
+    assert "separate episodes, Hopper-v5 10; faopd_envs:Maze2d-v0 50 per run" in main
