@@ -173,9 +173,9 @@ def main_table(records, grid):
     episodes = {}  # per task: the final evaluation's episode count(s)
     for r in records:
         episodes.setdefault(r["task"], set()).add(r.get("episodes", "?"))
-    counts = {" or ".join(sorted(map(str, n))) for n in episodes.values()}
-    per_run = counts.pop() if len(counts) == 1 else "; ".join(
-        f"{task} {' or '.join(map(str, sorted(n)))}" for task, n in episodes.items())
+    counts = {task: " or ".join(sorted(map(str, n))) for task, n in episodes.items()}
+    per_run = (next(iter(counts.values())) if len(set(counts.values())) == 1
+               else "; ".join(f"{task} {count}" for task, count in counts.items()))
     note = ("\nOurs: final evaluation (deterministic mean action, separate episodes, "
             f"{per_run} per run), mean ± std over seeds. Paper: its main table, at the paper's budgets "
             "(stated in the header), not at ours.\n")
