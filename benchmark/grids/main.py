@@ -22,9 +22,8 @@ TASKS = {  # as in faopd6
 # fa-opd, fp and dp on every task but Ant-goal's fa-opd are faopd6's runs, and Maze2d's ppo-true-reward fm_heads',
 # copied into benchmark/results/main/runs/: the same commands, the exp-name in their final.json aside; so are
 # WAIL's seeds 1-2 where pilots_wail ran them (`wail-center`: gail_ppo.py's default since). Ant-goal's
-# runs wait for a Markov expert (README "FA-OPD on the six tasks"). The rest:
-#     python benchmark/run.py main --workers 2 --no-report \
-#         --only '^(?!faopd_envs:AntGoal|faopd_envs:Maze2d-v0__ppo).*__(gail|vail|wail|airl|drail|ppo-true-reward)__'
+# runs wait for a Markov expert (README "FA-OPD on the six tasks"). The rest (the copied runs count as finished):
+#     python benchmark/run.py main --workers 2 --no-report --only '^(?!faopd_envs:AntGoal)'
 ALGORITHMS = {
     "gail": "gail_ppo.py --variant gail",
     "vail": "gail_ppo.py --variant vail",
