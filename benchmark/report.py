@@ -43,6 +43,10 @@ PAPER = {
     "FP": {"Ant-goal": 0.8334, "Maze2d": 0.5420, "Hand-rotate": 0.9032, "Fetch-pick": 0.5460, "Hopper": 1950.41, "Walker2d": 2384.81},
     "FA-OPD": {"Ant-goal": 0.8225, "Maze2d": 0.8731, "Hand-rotate": 0.9794, "Fetch-pick": 0.9984, "Hopper": 3358.95, "Walker2d": 4164.24},
 }
+# The flow-matching policy heads (fm_heads): the paper's controlled policy-head comparison on Maze2d, every head on
+# FA-OPD's learned reward (its Table "irlreward"); the true-reward runs have no number there (only curves).
+FM_HEADS = {"FM-A2C": 0.0950, "FM-PPO": 0.1250, "FPO": 0.0533, "FM-PPO-AD": 0.1611}
+PAPER.update({head: {"Maze2d": value} for head, value in FM_HEADS.items()})
 PAPER_BUDGET = {"Ant-goal": 5e6, "Maze2d": 5e6, "Hand-rotate": 3e6, "Fetch-pick": 10e6, "Hopper": 25e6, "Walker2d": 8e6}
 SUCCESS_TASKS = ("Ant-goal", "Maze2d", "Hand-rotate", "Fetch-pick")
 
@@ -60,7 +64,12 @@ def paper_task(env_id):
 
 
 def paper_method(algorithm):
-    base = algorithm.split("_")[0].upper()
+    """The paper's row for a grid's algorithm name (`fm-ppo_fa-opd` → FM-PPO); an FM head has one only on FA-OPD's
+    learned reward."""
+    base, _, reward = algorithm.partition("_")
+    base = base.upper()
+    if base in FM_HEADS and reward != "fa-opd":
+        return None
     return base if base in PAPER else None
 
 
@@ -178,7 +187,10 @@ def main_table(records, grid):
                else "; ".join(f"{task} {count}" for task, count in counts.items()))
     note = ("\nOurs: final evaluation (deterministic mean action, separate episodes, "
             f"{per_run} per run), mean ± std over seeds. Paper: its main table, at the paper's budgets "
-            "(stated in the header), not at ours.\n")
+            "(stated in the header), not at ours" + (
+                "; the flow-matching heads: its controlled policy-head comparison on Maze2d, all on FA-OPD's learned "
+                "reward, at a budget it does not state" if any(paper_method(a) in FM_HEADS for a in algorithms)
+                else "") + ".\n")
     return "\n".join(lines) + "\n" + note
 
 

@@ -457,3 +457,17 @@ def test_sps_ratio_only_where_the_task_has_a_plain_ppo_run():
     assert rows["Hopper-v5__fa-opd__seed1"][7] == "0.25"  # 500 / median(1000, 3000)
     assert rows["faopd_envs:Maze2d-v0__fa-opd__seed1"][6:8] == ["400", "–"]
     assert "separate episodes, Hopper-v5 10; faopd_envs:Maze2d-v0 50 per run" in main
+
+
+def test_the_fm_heads_have_the_papers_number_only_on_the_learned_reward():
+    """fm_heads' table: the paper's policy-head comparison (Maze2d) was run on FA-OPD's learned reward, so its numbers
+    stand beside the `_fa-opd` rows and not beside the true-reward ones, and the footnote says where they come from."""
+    records = [{"task": "faopd_envs:Maze2d-v0", "algorithm": algorithm, "global_step": 1000, "success_rate": 0.5,
+                "return_mean": 0.5, "episodes": 50, "seed": 1}
+               for algorithm in ("fm-ppo_true-reward", "fm-ppo_fa-opd", "fm-ppo-ad_fa-opd", "fpo_fa-opd")]
+    table = report.main_table(records, types.SimpleNamespace(STUDY="s", TASKS={}, ALGORITHMS={}))
+    rows = {line.split(" | ")[0][2:]: line.split(" | ")[-1].rstrip(" |") for line in table.splitlines()
+            if line.startswith("| f")}
+    assert rows == {"fm-ppo_true-reward": "–", "fm-ppo_fa-opd": "0.125", "fm-ppo-ad_fa-opd": "0.161",
+                    "fpo_fa-opd": "0.053"}
+    assert "the flow-matching heads: its controlled policy-head comparison on Maze2d" in table
