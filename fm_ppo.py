@@ -825,6 +825,17 @@ def log_prob(agent, s, actions, chains, probes, args):
     return cnf_log_prob(agent, s, actions, probes if args.trace == "hutchinson" else None)
 
 
+MAX_LOGRATIO = 20.0  # ratio ≤ e^20 ≈ 4.9e8; float32's exp overflows above 88.7
+
+
+def ppo_ratio(logratio):
+    """π_θ / π_old from the log-ratio, bounded at e^MAX_LOGRATIO: a flow's density far outside the action bounds
+    moves freely between epochs (on Maze2d a transition's log-ratio reached 110.7 and its exp overflowed to inf, so
+    the loss did: README "Flow-matching policies"). Below the bound this is exp itself; past it the transition adds
+    a bounded term and no gradient."""
+    return logratio.clamp(max=MAX_LOGRATIO).exp()
+
+
 def a2c_losses(agent, s, executed_actions, returns, action_low, action_high):
     """FM-A2C's actor and Q losses on a minibatch: the actor's fresh sample, reparameterised through the K Euler
     steps and clipped to the action bounds as the env clips it, climbs Q, whose weights are frozen for this term
@@ -1379,7 +1390,7 @@ if __name__ == "__main__":
             b_env_actions = env_actions.reshape((-1, act_dim))
 
         b_inds = np.arange(args.batch_size)
-        clipfracs, ratios_at_start, ad_losses = [], None, []
+        clipfracs, ratios_at_start, ad_losses, bounded = [], None, [], []
         for epoch in range(args.update_epochs):
             np.random.shuffle(b_inds)
             for start in range(0, args.batch_size, args.minibatch_size):
@@ -1395,11 +1406,12 @@ if __name__ == "__main__":
                     newlogprob = log_prob(agent, b_obs[mb_inds], b_actions[mb_inds],
                                           None if b_chains is None else b_chains[mb_inds], b_probes[mb_inds], args)
                     logratio = newlogprob - b_logprobs[mb_inds]
-                    ratio = logratio.exp()
+                    ratio = ppo_ratio(logratio)
                     with torch.no_grad():
                         old_approx_kl = (-logratio).mean()
                         approx_kl = ((ratio - 1) - logratio).mean()
                         clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                        bounded += [(logratio > MAX_LOGRATIO).float().mean().item()]
                         if ratios_at_start is None:  # the first minibatch, before any update: exactly 1
                             ratios_at_start = ratio.clone()
                     mb_advantages = b_advantages[mb_inds]
@@ -1447,6 +1459,7 @@ if __name__ == "__main__":
             writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
             writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
             writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+            writer.add_scalar("losses/logratio_bounded_fraction", np.mean(bounded), global_step)  # see ppo_ratio
             writer.add_scalar("losses/logprob", b_logprobs.mean().item(), global_step)
             writer.add_scalar("losses/ratio_deviation_at_start", (ratios_at_start - 1).abs().max().item(), global_step)
             writer.add_scalar("losses/clipfrac_at_start",

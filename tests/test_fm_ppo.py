@@ -94,8 +94,26 @@ def test_fm_ppo_starts_at_ratio_one_and_learns_a_contextual_bandit(tmp_path, fak
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
     assert max(scalar_series(run_dir, "losses/ratio_deviation_at_start")) < 1e-5
+    assert max(scalar_series(run_dir, "losses/logratio_bounded_fraction")) == 0  # the bound never binds here
     (final,) = list(csv.DictReader(open(os.path.join(run_dir, "eval.csv"))))
     assert float(final["return_mean"]) > -0.02 and float(final["sampled_return_mean"]) > -0.05, final
+
+
+def test_the_ratio_is_exp_below_its_bound_and_finite_past_it():
+    """A log-ratio of 110.7 (measured on Maze2d) overflowed exp to inf and the loss with it: the bounded ratio is
+    finite with no gradient there, and is exp, with exp's gradient, everywhere below the bound."""
+    values = np.array([-230.0, -1.0, 0.5, 19.0, 110.7], dtype=np.float32)  # ratios outside the clip range only
+    logratio = torch.tensor(values, requires_grad=True)
+    ratio = fm_ppo.ppo_ratio(logratio)
+    advantages = -torch.ones(5)  # A < 0: PPO keeps the unclipped r·A, so an infinite r would make the loss infinite
+    loss = torch.max(-advantages * ratio, -advantages * torch.clamp(ratio, 0.8, 1.2)).sum()
+    loss.backward()
+    assert torch.isfinite(loss) and torch.isfinite(logratio.grad).all()
+    below = np.exp(values[:4])  # float32, as the script computes it
+    np.testing.assert_allclose(ratio[:4].detach().numpy(), below, rtol=1e-6)
+    # d(r·|A|)/d log r = r where the unclipped term is kept (r > 1.2), 0 where the clipped one is (r < 0.8)
+    np.testing.assert_allclose(logratio.grad[:4].numpy(), np.where(below > 1.2, below, 0.0), rtol=1e-6)
+    assert ratio[4].item() == pytest.approx(np.exp(fm_ppo.MAX_LOGRATIO), rel=1e-6) and logratio.grad[4].item() == 0
 
 
 def test_fm_a2c_learns_a_contextual_bandit(tmp_path, fake_env_demos):
