@@ -21,6 +21,7 @@ import random
 import signal
 import sys
 import time
+import zipfile
 from dataclasses import dataclass
 from typing import Literal, Optional
 
@@ -184,6 +185,8 @@ def load_demonstrations(path, envs, args, resume_state=None):
     if not os.path.isfile(path):
         sys.exit(f"error: demonstration file {path!r} {'is a folder' if os.path.isdir(path) else 'not found'}; make "
                  f"it with `python collect_experts.py --env-id <env>` or pass --demo-path")
+    if not zipfile.is_zipfile(path):  # else numpy reads it as a pickle and blames allow_pickle
+        sys.exit(f"error: demonstration file {path!r} is not an .npz archive; pass one that collect_experts.py wrote")
     try:
         with np.load(path, allow_pickle=False) as data:
             demo = {k: data[k] for k in data.files}

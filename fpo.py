@@ -28,6 +28,7 @@ import random
 import signal
 import sys
 import time
+import zipfile
 from dataclasses import dataclass
 from typing import Literal, Optional
 
@@ -300,6 +301,8 @@ def load_demonstrations(path, envs, args, resume_state=None):
     if not os.path.isfile(path):
         sys.exit(f"error: demonstration file {path!r} {'is a folder' if os.path.isdir(path) else 'not found'}; make "
                  f"it with `python collect_experts.py --env-id <env>` or pass --demo-path")
+    if not zipfile.is_zipfile(path):  # else numpy reads it as a pickle and blames allow_pickle
+        sys.exit(f"error: demonstration file {path!r} is not an .npz archive; pass one that collect_experts.py wrote")
     try:
         with np.load(path, allow_pickle=False) as data:
             demo = {k: data[k] for k in data.files}
@@ -1008,16 +1011,18 @@ if __name__ == "__main__":
 
     # >>> shared: storage
     obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
-    raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
     actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
-    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
     ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
-    terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
     truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
     values = torch.zeros((args.num_steps, args.num_envs))
     # <<< shared: storage
+    # >>> shared: storage-pairs
+    raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
+    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
+    terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
+    # <<< shared: storage-pairs
     global_step, start_iteration = 0, 1
     if args.reward == "fa-opd" and args.norm_init_from_demos and args.norm_obs and not resume_state:
         agent.obs_rms.update(expert_obs)
@@ -1110,18 +1115,19 @@ if __name__ == "__main__":
             global_step += args.num_envs
             if args.norm_obs and global_step <= args.norm_obs_until * args.total_timesteps:
                 agent.obs_rms.update(next_obs_raw)
-            raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
             obs[step] = agent.normalize(next_obs_raw)
             with torch.no_grad():
                 action, logprob, _, value = agent.get_action_and_value(obs[step])
                 values[step] = value.flatten()
             actions[step], logprobs[step] = action, logprob
             env_action = np.clip(action.numpy(), action_low, action_high)
+            # <<< shared: rollout
+            raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
             env_actions[step] = torch.as_tensor(env_action)
+            # >>> shared: rollout-env
             next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
-            rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
+            rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # true reward: imitation replaces it
             ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
-            terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
             truncation_bootstrap[step] = 0.0
             real_next_obs = next_obs_raw.copy()  # with a finished episode's true last observation
             if "final_obs" in infos:
@@ -1141,7 +1147,8 @@ if __name__ == "__main__":
                 for key in ("success", "is_success"):
                     for i in np.nonzero(fi.get("_" + key, []))[0]:
                         writer.add_scalar("charts/success", float(fi[key][i]), global_step)
-        # <<< shared: rollout
+            # <<< shared: rollout-env
+            terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
 
         if args.reward == "fa-opd":  # FA-OPD's learned reward replaces the true one (faopd_ppo.py's code)
             # >>> shared: teacher-update

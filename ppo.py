@@ -676,13 +676,10 @@ if __name__ == "__main__":
 
     # >>> shared: storage
     obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))           # normalised, as the student saw them
-    raw_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))       # raw, re-normalised for the teacher
     actions = torch.zeros((args.num_steps, args.num_envs, act_dim))       # sampled (for log-probabilities)
-    env_actions = torch.zeros((args.num_steps, args.num_envs, act_dim))   # clipped, as executed
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
     ends = torch.zeros((args.num_steps, args.num_envs))                   # episode ended at this step
-    terms = torch.zeros((args.num_steps, args.num_envs))                  # ... by a termination
     truncation_bootstrap = torch.zeros((args.num_steps, args.num_envs))   # γ·V(final obs) at time-limit ends
     values = torch.zeros((args.num_steps, args.num_envs))
     # <<< shared: storage
@@ -773,18 +770,17 @@ if __name__ == "__main__":
             global_step += args.num_envs
             if args.norm_obs and global_step <= args.norm_obs_until * args.total_timesteps:
                 agent.obs_rms.update(next_obs_raw)
-            raw_obs[step] = torch.as_tensor(next_obs_raw, dtype=torch.float32)
             obs[step] = agent.normalize(next_obs_raw)
             with torch.no_grad():
                 action, logprob, _, value = agent.get_action_and_value(obs[step])
                 values[step] = value.flatten()
             actions[step], logprobs[step] = action, logprob
             env_action = np.clip(action.numpy(), action_low, action_high)
-            env_actions[step] = torch.as_tensor(env_action)
+            # <<< shared: rollout
+            # >>> shared: rollout-env
             next_obs_raw, true_reward, terminations, truncations, infos = envs.step(env_action)
-            rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # replaced by the learned reward
+            rewards[step] = torch.as_tensor(true_reward, dtype=torch.float32)  # true reward: imitation replaces it
             ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)
-            terms[step] = torch.as_tensor(terminations, dtype=torch.float32)
             truncation_bootstrap[step] = 0.0
             real_next_obs = next_obs_raw.copy()  # with a finished episode's true last observation
             if "final_obs" in infos:
@@ -804,7 +800,7 @@ if __name__ == "__main__":
                 for key in ("success", "is_success"):
                     for i in np.nonzero(fi.get("_" + key, []))[0]:
                         writer.add_scalar("charts/success", float(fi[key][i]), global_step)
-        # <<< shared: rollout
+            # <<< shared: rollout-env
 
         # >>> shared: reward-scaling
         if args.reward_norm:

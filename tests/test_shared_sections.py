@@ -42,10 +42,23 @@ def scripts():
 def test_the_imitation_scripts_are_ppo_py_plus_their_algorithm():
     """Every section of the plain PPO (ppo.py) is in each PPO-based imitation script: a diff shows the algorithm."""
     root = set(shared_sections(os.path.join(ROOT, "ppo.py")))
-    assert {"args-plumbing", "args-ppo", "make-env", "normaliser", "gaussian-agent", "rollout", "gae",
-            "ppo-update", "ppo-step", "iteration-end", "checkpointing"} <= root
+    assert {"args-plumbing", "args-ppo", "make-env", "normaliser", "gaussian-agent", "rollout", "rollout-env",
+            "gae", "ppo-update", "ppo-step", "iteration-end", "checkpointing"} <= root
     for script in ("faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"):
         assert root <= set(shared_sections(os.path.join(ROOT, script))), script
+
+
+def test_every_rollout_buffer_a_script_fills_is_read_by_it():
+    """A buffer filled at every step but never read is dead weight a shared section can smuggle in (ppo.py held
+    the teacher's raw observations, executed actions and termination flags until they were split off)."""
+    allocation = re.compile(r"^\s*(\w+) = torch\.zeros\(\(args\.num_steps, args\.num_envs", re.M)
+    for path in scripts():
+        text = open(path).read()
+        for found in allocation.finditer(text):  # read after it is made (a function's parameter is no read)
+            name, after = found.group(1), text[found.end():]
+            reads = [m for m in re.finditer(rf"\b{name}\b", after)
+                     if not re.match(rf"{name}\[step[^\]]*\] = ", after[m.start():])]
+            assert reads, f"{os.path.basename(path)}: rollout buffer {name!r} is filled but never read"
 
 
 def test_shared_sections_are_identical_across_scripts():
