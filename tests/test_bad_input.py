@@ -159,12 +159,6 @@ def test_malformed_optional_arrays_or_metadata_of_demonstrations_are_refused(tmp
         np.savez(tmp_path / f"{name}.npz", **arrays)
         message = refusal(tmp_path, "gail_ppo.py", "--demo-path", tmp_path / f"{name}.npz")
         assert message.startswith("error: demonstration file") and expected[name] in message, (name, message)
-    # Not an archive at all: numpy would read it as a pickle and blame allow_pickle
-    (tmp_path / "notes.npz").write_text("observations, actions\n")
-    np.save(tmp_path / "bare.npy", demo["observations"])  # an array, not an archive of them
-    for name in ("notes.npz", "bare.npy"):
-        message = refusal(tmp_path, "bc_flow.py", "--demo-path", tmp_path / name)
-        assert message.endswith(f"{name}' is not an .npz archive; pass one that collect_experts.py wrote"), message
 
 
 def test_the_computed_sizes_are_not_flags(tmp_path):

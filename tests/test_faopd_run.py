@@ -94,9 +94,14 @@ def test_missing_demo_file(tmp_path):
 
 
 def test_malformed_demo_file(tmp_path):
-    bad = tmp_path / "bad.npz"
-    bad.write_bytes(b"this is not an npz file")
-    assert "is malformed" in bad_input_error(tmp_path, "--demo-path", str(bad))
+    # Not an archive at all (numpy would read it as a pickle and blame allow_pickle), or a bare array
+    (tmp_path / "bad.npz").write_bytes(b"this is not an npz file")
+    np.save(tmp_path / "bare.npy", np.zeros((3, 11)))
+    for name in ("bad.npz", "bare.npy"):
+        message = bad_input_error(tmp_path, "--demo-path", str(tmp_path / name))
+        assert message.endswith(f"{name}' is not an .npz archive; pass one that collect_experts.py wrote"), message
+    np.savez(tmp_path / "meta.npz", observations=np.zeros((3, 11)), actions=np.zeros((3, 3)), metadata="{no json")
+    assert "is malformed (JSONDecodeError" in bad_input_error(tmp_path, "--demo-path", str(tmp_path / "meta.npz"))
     np.savez(tmp_path / "keys.npz", obs=np.zeros((3, 11)))
     assert "lacks ['observations', 'actions']" in bad_input_error(tmp_path, "--demo-path", str(tmp_path / "keys.npz"))
     np.savez(tmp_path / "nan.npz", observations=np.full((3, 11), np.nan), actions=np.zeros((3, 3)))
