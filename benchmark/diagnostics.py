@@ -35,6 +35,7 @@ COLUMNS = {  # header: tensorboard tag
     "AD loss": "losses/action_distillation",
     "actor grad": "losses/actor_grad_norm",  # FM-A2C: the actor's step on −Q
     "action clipped": "charts/action_clip_fraction",  # the flow heads: components outside the action bounds
+    "ratio bounded": "losses/logratio_bounded_fraction",  # FM-PPO: transitions past the log-ratio's bound
     "teacher s/it": "teacher/seconds_per_iteration",
     "SPS": "charts/SPS",
 }
