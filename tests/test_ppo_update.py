@@ -1,0 +1,115 @@
+"""PPO's advantage estimate and update, the shared sections every PPO script runs (`gae`, `ppo-update`,
+`ppo-step`), executed as written on batches set by hand, against GAE, the clipped surrogate, the value loss and the
+Gaussian's entropy computed here from their definitions (Schulman et al. 2016, 2017): a changed clip, sign,
+coefficient or episode cut fails it. The sections are word-for-word the same in every script
+(test_shared_sections), so ppo.py's copy stands for all."""
+
+import math
+import os
+import textwrap
+import types
+
+import numpy as np
+import pytest
+import torch
+
+import ppo
+from conftest import ROOT
+
+
+def section_code(first, last):
+    """ppo.py's lines from section `first` to the end of section `last` (markers dropped), dedented as one block."""
+    lines, inside = [], False
+    for line in open(os.path.join(ROOT, "ppo.py")):
+        if line.strip() == f"# >>> shared: {first}":
+            inside = True
+        if inside and "# >>> shared:" not in line and "# <<< shared:" not in line:
+            lines.append(line)
+        if line.strip() == f"# <<< shared: {last}":
+            break
+    assert inside and lines, f"no section {first} in ppo.py"
+    return textwrap.dedent("".join(lines))
+
+
+def run_sections(first, last, **names):
+    namespace = dict(vars(ppo))  # the script's imports and functions, as the loop sees them
+    namespace.update(names)
+    exec(compile(section_code(first, last), f"ppo.py:{first}..{last}", "exec"), namespace)
+    return namespace
+
+
+def test_gae_sums_discounted_td_errors_within_each_episode():
+    T, E, gamma, lam = 7, 3, 0.9, 0.8
+    gen = torch.Generator().manual_seed(0)
+    rewards, values = torch.randn(T, E, generator=gen), torch.randn(T, E, generator=gen)
+    ends = torch.zeros(T, E)
+    ends[2, 0], ends[4, 1], ends[6, 2] = 1.0, 1.0, 1.0  # an episode ends there (the next row is a new one's)
+    truncation_bootstrap = torch.zeros(T, E)
+    truncation_bootstrap[4, 1] = 0.37  # that end was a time limit: γ·V(final obs)
+    next_value = torch.randn(E, generator=gen)
+    agent = types.SimpleNamespace(normalize=lambda x: x, get_value=lambda x: next_value.clone())
+    args = types.SimpleNamespace(num_steps=T, gamma=gamma, gae_lambda=lam)
+    ns = run_sections("gae", "gae", agent=agent, args=args, rewards=rewards, values=values, ends=ends,
+                      truncation_bootstrap=truncation_bootstrap, next_obs_raw=np.zeros((E, 1)),
+                      obs=torch.zeros(T, E, 1), logprobs=torch.zeros(T, E), actions=torch.zeros(T, E, 1),
+                      obs_dim=1, act_dim=1)
+    # A_t = Σ_l (γλ)^l δ_{t+l} over the rest of t's episode, δ_t = r_t + b_t + γ V_{t+1} (0 after an end) − V_t
+    for e in range(E):
+        v_next = [values[t + 1, e].item() if t + 1 < T else next_value[e].item() for t in range(T)]
+        delta = [rewards[t, e].item() + truncation_bootstrap[t, e].item()
+                 + gamma * v_next[t] * (1 - ends[t, e].item()) - values[t, e].item() for t in range(T)]
+        for t in range(T):
+            expected, weight = 0.0, 1.0
+            for u in range(t, T):
+                expected += weight * delta[u]
+                if ends[u, e]:
+                    break
+                weight *= gamma * lam
+            assert ns["advantages"][t, e].item() == pytest.approx(expected, abs=1e-5), (t, e)
+    assert torch.allclose(ns["b_returns"], (ns["advantages"] + values).reshape(-1))
+
+
+@pytest.mark.parametrize("clip_vloss", [False, True])
+def test_the_update_minimises_the_clipped_surrogate_value_loss_and_entropy_bonus(clip_vloss):
+    N, OBS, ACT, clip, ent_coef, vf_coef = 64, 3, 2, 0.2, 0.01, 0.5
+    torch.manual_seed(0)
+    agent = ppo.Agent(OBS, ACT, 16, norm_obs=False, init_logstd=-0.5)
+    gen = torch.Generator().manual_seed(1)
+    b_obs, b_actions = torch.randn(N, OBS, generator=gen), torch.randn(N, ACT, generator=gen)
+    with torch.no_grad():  # log π and V of the current weights, by hand
+        mean, log_std = agent.actor_mean(b_obs), agent.actor_logstd.expand(N, ACT)
+        log_pi = (-0.5 * ((b_actions - mean) / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(1)
+        value = agent.critic(b_obs).view(-1)
+    log_ratio = torch.linspace(-0.6, 0.6, N)[torch.randperm(N, generator=gen)]  # ratios 0.55 … 1.82
+    b_advantages = torch.randn(N, generator=gen)
+    b_values = value + 0.5 * torch.randn(N, generator=gen)  # the rollout's V: the clip of V binds for some
+    b_returns = value + torch.randn(N, generator=gen)
+    args = types.SimpleNamespace(batch_size=N, minibatch_size=N, update_epochs=1, clip_coef=clip, norm_adv=True,
+                                 clip_vloss=clip_vloss, ent_coef=ent_coef, vf_coef=vf_coef, max_grad_norm=0.5,
+                                 target_kl=None)
+
+    def stop(message):
+        raise AssertionError(message)
+
+    ns = run_sections("ppo-update", "ppo-step", args=args, agent=agent, b_obs=b_obs, b_actions=b_actions,
+                      b_logprobs=log_pi - log_ratio, b_advantages=b_advantages, b_values=b_values,
+                      b_returns=b_returns, optimizer=torch.optim.SGD(agent.parameters(), lr=0.0), global_step=0,
+                      stop=stop)
+
+    r, adv = np.exp(log_ratio.numpy().astype(np.float64)), b_advantages.numpy().astype(np.float64)
+    adv = (adv - adv.mean()) / (adv.std(ddof=1) + 1e-8)
+    # L^CLIP: min(r A, clip(r, 1 − ε, 1 + ε) A), i.e. r capped at 1 + ε where A > 0 and floored at 1 − ε where A < 0
+    surrogate = np.where(adv > 0, np.minimum(r, 1 + clip) * adv, np.maximum(r, 1 - clip) * adv)
+    v, v_old, ret = value.numpy(), b_values.numpy(), b_returns.numpy()
+    if clip_vloss:
+        v_clipped = v_old + np.clip(v - v_old, -clip, clip)
+        value_loss = 0.5 * np.maximum((v - ret) ** 2, (v_clipped - ret) ** 2).mean()
+    else:
+        value_loss = 0.5 * ((v - ret) ** 2).mean()
+    entropy = float((0.5 + 0.5 * math.log(2 * math.pi) + agent.actor_logstd.detach().numpy()).sum())
+    assert ns["pg_loss"].item() == pytest.approx(-surrogate.mean(), abs=1e-5)
+    assert ns["v_loss"].item() == pytest.approx(value_loss, rel=1e-5)
+    assert ns["entropy_loss"].item() == pytest.approx(entropy, rel=1e-5)
+    assert ns["loss"].item() == pytest.approx(-surrogate.mean() - ent_coef * entropy + vf_coef * value_loss, abs=1e-5)
+    assert ns["clipfracs"] == [pytest.approx(float((np.abs(r - 1) > clip).mean()))]
+    assert 0.3 < ns["clipfracs"][0] < 0.9  # the clip binds for some transitions and not for others
