@@ -73,6 +73,17 @@ def test_wail_gradient_penalty_zero_for_1_lipschitz_critic_positive_otherwise():
     steep = lambda x: x @ (3 * w / w.norm())      # ‖∇f‖ = 3
     assert gp.gradient_penalty(unit, x_e, x_a).item() < 1e-10
     assert abs(gp.gradient_penalty(steep, x_e, x_a).item() - 4.0) < 1e-4
+    # WAIL's loss is E f(agent) − E f(expert) + λ·penalty: with a linear critic of slope 3 the penalty is (3 − 1)²
+    args = gp.Args(variant="wail", disc_hidden_size=16, gp_lambda=7.0)
+    disc = gp.Discriminator(OBS, ACT, args)
+    disc.f = torch.nn.Linear(OBS + ACT, 1)
+    with torch.no_grad():
+        disc.f.weight.copy_(3 * w[:OBS + ACT] / w[:OBS + ACT].norm())
+    expert, agent_pairs = fixed_batches(n=64)
+    f = lambda pair: (torch.cat(pair[:2], 1) @ disc.f.weight[0] + disc.f.bias).detach()  # noqa: E731
+    loss, stats = gp.discriminator_loss(disc, policy(), expert, agent_pairs, args, vail_beta=0.0)
+    assert loss.item() == pytest.approx((f(agent_pairs).mean() - f(expert).mean()).item() + 7.0 * 4.0, abs=1e-4)
+    assert stats["gradient_penalty"] == pytest.approx(4.0, abs=1e-4)
 
 
 def test_wail_center_pays_the_critic_less_its_midpoint_whatever_its_level():
