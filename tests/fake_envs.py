@@ -113,3 +113,12 @@ class Ending(Endless):
 if "Endless-v0" not in gym.registry:
     gym.register("Endless-v0", entry_point=Endless, max_episode_steps=4)
     gym.register("Ending-v0", entry_point=Ending, max_episode_steps=4)
+
+
+class NarrowBounds(ZeroReward):
+    """Actions bounded to ±0.01: nearly every sample of a Gaussian student with σ = 1 falls outside and is clipped."""
+    action_space = gym.spaces.Box(-0.01, 0.01, (1,), np.float32)
+
+
+if "NarrowBounds-v0" not in gym.registry:
+    gym.register("NarrowBounds-v0", entry_point=NarrowBounds, max_episode_steps=50)
