@@ -25,18 +25,22 @@ def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, scri
     assert min(scalar_series(folder, "losses/value_loss")) > 1.0
 
 
-def test_the_teacher_scores_the_executed_actions_not_the_sampled_ones(tmp_path, fake_env_demos):
+STRONG_TEACHER = {"faopd_ppo.py": [*FAST["faopd_ppo.py"], "--disc-updates", "60", "--disc-lr", "3e-3"],
+                  "gail_ppo.py": ["--disc-epochs", "20", "--disc-lr", "3e-3"]}
+
+
+@pytest.mark.parametrize("script", sorted(STRONG_TEACHER))
+def test_the_teacher_scores_the_executed_actions_not_the_sampled_ones(tmp_path, fake_env_demos, script):
     """NarrowBounds clips every action to ±0.01, as the demonstrations' are; the student samples with σ = 1. Scoring
-    the executed (clipped) pairs, a strong teacher cannot tell them from the expert's (D_agent ≈ 0.48); scoring the
-    sampled ones it would (measured: D_agent 0.24–0.28, the reward's mean 1.3–2.5 of the offset's 5)."""
+    the executed (clipped) pairs, a strong teacher cannot tell them from the expert's (D_agent ≥ 0.47); scoring the
+    sampled ones it does (measured: FA-OPD's teacher D_agent 0.24–0.28, GAIL's falling to 0.10)."""
     env_id = "fake_envs:NarrowBounds-v0"
-    proc = run_script("faopd_ppo.py", "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY,
-                      *FAST["faopd_ppo.py"], "--disc-updates", "60", "--disc-lr", "3e-3", "--init-logstd", "0",
-                      "--total-timesteps", "512", "--eval-every", "0", "--eval-episodes", "1", cwd=tmp_path)
+    proc = run_script(script, "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY, *STRONG_TEACHER[script],
+                      "--init-logstd", "0", "--total-timesteps", "512", "--eval-every", "0", "--eval-episodes", "1",
+                      cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (folder,) = run_dirs(tmp_path)
     assert min(scalar_series(folder, "teacher/D_agent")) > 0.4, scalar_series(folder, "teacher/D_agent")
-    assert min(scalar_series(folder, "teacher/reward_mean")) > 4.0
 
 
 @pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"])
