@@ -24,7 +24,9 @@ def brute_force_dist(teacher, x1, label, noise_scale, reduction, n_t=400, n_x0=4
             x0 = noise_scale * torch.randn(n_t * n_x0, x1.shape[1], generator=gen)
             rows = row.expand(n_t * n_x0, -1)
             c = torch.full((len(rows),), label)
-            out.append(fa.flow_matching_error(teacher, rows, t, x0, c, reduction).mean())
+            x_t = (1 - t[:, None]) * x0 + t[:, None] * rows  # the straight path, written out again
+            err = (teacher(x_t, t, c) - (rows - x0)).pow(2)
+            out.append((err.sum(1) if reduction == "sum" else err.mean(1)).mean())
     return torch.stack(out)
 
 
@@ -56,6 +58,21 @@ def test_single_sample_dist_is_unbiased_and_crn_is_optional():
         _, d1 = fa.estimate_dist(teacher, x1.repeat_interleave(reps, 0), 1, args.noise_scale, "mean",
                                  common_random_numbers=False, stratified=False)
     assert torch.allclose(d1.view(2, reps).mean(1), exact, rtol=0.03)
+
+
+def test_dist_stratifies_t_which_keeps_it_unbiased_and_cuts_its_variance():
+    """A velocity field whose error depends on t alone, ‖5t − x1‖² (x0 ≈ 0): Dist is ∫₀¹ (5t − b)² dt =
+    25/3 − 5b + b² per coordinate b. Drawing t_i = (i + U_i)/S keeps the mean and shrinks the spread far below
+    S independent draws'."""
+    field = lambda x_t, t, c: 5 * t[:, None].expand_as(x_t)
+    x1 = torch.tensor([[0.5, 2.0]])
+    exact = (25 / 3 - 5 * x1 + x1**2).mean()
+    torch.manual_seed(9)
+    stratified = torch.stack([fa.estimate_dist(field, x1, 10, 1e-6, "mean")[1] for _ in range(2000)])
+    independent = torch.stack([fa.estimate_dist(field, x1, 10, 1e-6, "mean", stratified=False)[1]
+                               for _ in range(2000)])
+    assert abs(stratified.mean() - exact) < 0.01 and abs(independent.mean() - exact) < 0.2
+    assert stratified.var() < 0.05 * independent.var(), (stratified.var(), independent.var())
 
 
 def test_discriminator_and_reward_identity():
