@@ -134,6 +134,24 @@ def test_samplers_return_the_given_state_exactly(sampler):
     assert torch.isfinite(out[:, 3:]).all() and out[:, 3:].std() > 0
 
 
+class TimeOnlyField(torch.nn.Module):
+    """v(x, t) = 2t in every coordinate: K Euler steps from x0 at t = 0, 1/K, …, (K−1)/K move each coordinate by
+    Σ_k 2(k/K)/K = (K − 1)/K (the exact flow would move it by 1)."""
+
+    def forward(self, x_t, t, c, t_state=None):
+        return 2 * t[:, None].expand_as(x_t).clone()
+
+
+@pytest.mark.parametrize("sampler", ["joint", "conditional", "inpaint"])
+def test_the_teacher_sampler_takes_k_euler_steps_from_t_0(sampler):
+    K, noise = 4, 1e-6
+    states = None if sampler == "joint" else torch.full((50, 2), 0.3)
+    out = fa.generate(TimeOnlyField(), K, noise, states=states, num_samples=50, x_dim=3,
+                      sampler="conditional" if sampler == "joint" else sampler)
+    moved = out[:, 2:] if states is not None else out
+    assert torch.allclose(moved, torch.full_like(moved, (K - 1) / K), atol=1e-4), moved[0]
+
+
 class GaussianOracle(torch.nn.Module):
     """The exact velocity fields of a Gaussian joint x1 = (s, a) ~ N(μ, Σ) with source N(0, σ0²I) on the straight
     path, written from the Gaussian identities and not from faopd_ppo: v(x, t) = E[x1 − x0 | x_t = x]
