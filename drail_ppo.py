@@ -1035,6 +1035,9 @@ if __name__ == "__main__":
                                   absorbing_pair.expand(num_expert_terminations, -1)])
             x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
             x_expert, x_agent_train = x_expert.to(device), x_agent_train.to(device)
+            if args.absorbing:  # counted in the pairs it trains on: each termination of the demos adds one
+                writer.add_scalar("teacher/absorbing_pairs_expert", int((x_expert[:, obs_dim] > 0.5).sum()),
+                                  global_step)
             mb = min(args.disc_batch_size, len(x_expert), len(x_agent_train))
             for _ in range(args.disc_epochs):
                 perm_e, perm_a = torch.randperm(len(x_expert)), torch.randperm(len(x_agent_train))

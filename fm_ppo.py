@@ -1307,6 +1307,9 @@ if __name__ == "__main__":
                                       absorbing_pair.expand(num_expert_terminations, -1)])
                 x_agent_train = torch.cat([x_agent, absorbing_pair.expand(num_agent_terminations, -1)])
                 x_expert, x_agent_train = x_expert.to(device), x_agent_train.to(device)
+                if args.absorbing:  # counted in the pairs it trains on: each termination of the demos adds one
+                    writer.add_scalar("teacher/absorbing_pairs_expert", int((x_expert[:, obs_dim] > 0.5).sum()),
+                                      global_step)
                 n_batches = max(1, min(len(x_expert), len(x_agent_train)) // args.disc_batch_size)
                 for update in range(args.disc_updates):
                     j = update % n_batches

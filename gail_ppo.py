@@ -1070,6 +1070,9 @@ if __name__ == "__main__":
                                            agent.normalize(expert_next_obs), expert_terms, num_expert_terminations)
         if (iteration - 1) % args.reward_update_freq == 0:
             agent_pairs = discriminator_pairs(*rollout_pairs, num_agent_terminations)
+            if args.absorbing:  # counted in the pairs it trains on: each termination of the demos adds one
+                writer.add_scalar("teacher/absorbing_pairs_expert", int((expert_pairs[0][:, obs_dim] > 0.5).sum()),
+                                  global_step)
             n_expert, n_agent = len(expert_pairs[0]), len(agent_pairs[0])
             mb = min(args.disc_batch_size, n_expert, n_agent)  # equal sizes: WAIL interpolates pairs
             for _ in range(args.disc_epochs):

@@ -6,6 +6,7 @@ every episode by success while the student times out, so it must score as expert
 
 import os
 
+import numpy as np
 import pytest
 
 from conftest import ROOT, TINY, run_dirs, run_script, scalar_series
@@ -28,6 +29,10 @@ def test_absorbing_pair_scores_on_the_side_that_terminates(tmp_path, script, env
     (run_dir,) = run_dirs(tmp_path)
     r_abs = scalar_series(run_dir, "teacher/reward_absorbing")
     assert r_abs and sign * r_abs[-1] > 0, r_abs
+    # Each termination of the demonstrations is one absorbing pair on the expert side (Maze2d's 100, Hopper's none).
+    with np.load(os.path.join(ROOT, "demos", demo)) as data:
+        expert_terminations = int(data["terminations"].sum())
+    assert scalar_series(run_dir, "teacher/absorbing_pairs_expert")[-1] == expert_terminations
 
 
 def test_no_absorbing_reward_without_the_flag(tmp_path):
