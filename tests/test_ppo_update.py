@@ -1,7 +1,8 @@
-"""PPO's advantage estimate and update, the shared sections every PPO script runs (`gae`, `ppo-update`,
-`ppo-step`), executed as written on batches set by hand, against GAE, the clipped surrogate, the value loss and the
-Gaussian's entropy computed here from their definitions (Schulman et al. 2016, 2017): a changed clip, sign,
-coefficient or episode cut fails it. The sections are word-for-word the same in every script
+"""PPO's reward scaling, advantage estimate and update, the shared sections every PPO script runs
+(`reward-scaling`, `gae`, `ppo-update`, `ppo-step`), executed as written on batches set by hand, against the
+discounted return's running std, GAE, the clipped surrogate, the value loss and the Gaussian's entropy computed
+here from their definitions (Schulman et al. 2016, 2017), and the observation normaliser against pooled
+statistics: a changed clip, sign, coefficient or episode cut fails it. The sections are word-for-word the same in every script
 (test_shared_sections), so ppo.py's copy stands for all."""
 
 import math
@@ -113,3 +114,51 @@ def test_the_update_minimises_the_clipped_surrogate_value_loss_and_entropy_bonus
     assert ns["loss"].item() == pytest.approx(-surrogate.mean() - ent_coef * entropy + vf_coef * value_loss, abs=1e-5)
     assert ns["clipfracs"] == [pytest.approx(float((np.abs(r - 1) > clip).mean()))]
     assert 0.3 < ns["clipfracs"][0] < 0.9  # the clip binds for some transitions and not for others
+
+
+@pytest.mark.parametrize("carried", [False, True])
+def test_rewards_are_divided_by_the_running_std_of_the_discounted_return_and_clipped(carried):
+    """`reward-scaling` (CleanRL's NormalizeReward): G_t = γ G_{t−1} + r_t, restarted after each episode end and
+    carried over from the previous rollout; every G_t joins the running statistics, whose prior is mean 0, var 1
+    with weight 1e-4; the rewards are divided by their std and clipped at ±reward_clip."""
+    T, E, gamma, clip = 6, 3, 0.9, 0.8
+    gen = torch.Generator().manual_seed(1)
+    raw = torch.randn(T, E, generator=gen) * 3 + 1
+    ends = torch.zeros(T, E)
+    ends[1, 0], ends[3, 2], ends[4, 2] = 1.0, 1.0, 1.0
+    start = np.array([0.5, -2.0, 4.0]) if carried else np.zeros(E)
+    args = types.SimpleNamespace(num_steps=T, gamma=gamma, reward_norm=True, reward_clip=clip)
+    ns = run_sections("reward-scaling", "reward-scaling", args=args, rewards=raw.clone(), ends=ends,
+                      discounted_return=start.copy(), return_rms=ppo.RunningMeanStd(()))
+    returns, g = [], start.astype(float).copy()
+    for t in range(T):  # by hand, one env at a time
+        for e in range(E):
+            g[e] = gamma * g[e] + raw[t, e].item()
+            returns.append(g[e])
+            if ends[t, e]:
+                g[e] = 0.0
+    n, prior = len(returns), 1e-4
+    mean = np.mean(returns)  # pooled with the prior: count-weighted variances plus the spread of the two means
+    var = (prior * 1.0 + n * np.var(returns) + mean**2 * prior * n / (prior + n)) / (prior + n)
+    expected = np.clip(raw.numpy() / np.sqrt(var + 1e-8), -clip, clip)
+    assert np.allclose(ns["rewards"].numpy(), expected, atol=1e-5)
+    assert (np.abs(expected) == clip).any() and (np.abs(expected) < clip).any()  # the clip binds, not everywhere
+    assert np.allclose(ns["discounted_return"], g)  # carried into the next rollout
+
+
+def test_the_observation_normaliser_pools_every_batch_and_clips_at_ten_std():
+    """RunningMeanStd (`normaliser`) after batches of unequal means and sizes holds the statistics of all their
+    rows pooled with its prior (mean 0, var 1, weight 1e-4); forward standardises and clips to ±10."""
+    gen = np.random.default_rng(0)
+    batches = [gen.normal(loc, scale, size=(n, 2)) for loc, scale, n in ((5.0, 1.0, 7), (-3.0, 2.0, 3), (0.0, 0.5, 11))]
+    rms = ppo.RunningMeanStd(2)
+    for batch in batches:
+        rms.update(batch)
+    rows, prior = np.concatenate(batches), 1e-4
+    n, mean = len(rows), rows.mean(0)
+    expected_mean = n * mean / (n + prior)
+    expected_var = (prior + n * rows.var(0) + mean**2 * prior * n / (n + prior)) / (n + prior)
+    assert np.allclose(rms.mean.numpy(), expected_mean) and np.allclose(rms.var.numpy(), expected_var)
+    std = np.sqrt(expected_var + 1e-8)
+    x = np.stack([expected_mean + 3 * std, expected_mean - 25 * std])
+    assert np.allclose(rms(x).numpy(), [[3.0, 3.0], [-10.0, -10.0]], atol=1e-5)
