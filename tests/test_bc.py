@@ -187,6 +187,21 @@ def test_diffusion_schedules_end_in_noise_and_sample_the_data_at_the_scripts_T(s
         assert abs(float(a.mean()) - mu) < 0.005, (steps, float(a.mean()))
 
 
+@pytest.mark.parametrize("schedule", ["linear", "cosine"])
+def test_diffusion_sampling_returns_the_data_point_an_exact_predictor_denoises_to(schedule):
+    """Data that is one point a* = 0.3: the exact noise predictor ε = (a_k − sqrt(ᾱ_k)·a*) / sqrt(1 − ᾱ_k) makes
+    every predicted clean action a*, so DDPM and DDIM (any step count) must end on a* itself, not on the last
+    noisy iterate (which lies sqrt(1 − ᾱ_0)·ε ≈ 0.03·ε away)."""
+    policy = bc_diffusion.DiffusionPolicy(1, 1, bc_diffusion.Args(beta_schedule=schedule))
+    target = 0.3
+    policy.predict_noise = lambda a_k, k, s: ((a_k - policy.alpha_bars[k][:, None].sqrt() * target)
+                                              / (1 - policy.alpha_bars[k][:, None]).sqrt())
+    torch.manual_seed(0)
+    for steps in (None, 10, 3):
+        a = policy.sample(torch.zeros(1000, 1), num_steps=steps)
+        assert (a - target).abs().max() < 1e-4, (steps, float((a - target).abs().max()))
+
+
 def test_capture_video_records_the_final_evaluation(tmp_path, hopper_demo):
     proc = run_script("bc_flow.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, "--num-gradient-steps", "200",
                       "--eval-every", "0", "--eval-episodes", "2", "--capture-video", cwd=tmp_path)
