@@ -7,7 +7,8 @@ Uninspectable-v0, a ZeroReward whose constructor `inspect.signature` cannot read
 ContextualBandit-v0, one step per episode: a context c ~ U[−1, 1]², reward −‖a − c/2‖² (a policy head that learns
 reaches ≈ 0 from the untrained ≈ −0.17); Endless-v0, reward 1 at every step, one constant observation, cut by a
 4-step time limit and never terminated (its value, bootstrapped across the cuts, is 1/(1 − γ)); Ending-v0, the same
-but terminated at its first step (its value: that step's reward, 1)."""
+but terminated at its first step (its value: that step's reward, 1); SeedLength-v0, reward 1 per step, terminated
+after 1 + (seed mod 3) steps, the seed of its first reset (so a vector env's episodes end at different steps)."""
 
 import gymnasium as gym
 import numpy as np
@@ -122,3 +123,19 @@ class NarrowBounds(ZeroReward):
 
 if "NarrowBounds-v0" not in gym.registry:
     gym.register("NarrowBounds-v0", entry_point=NarrowBounds, max_episode_steps=50)
+
+
+class SeedLength(Endless):
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:  # the seeded first reset fixes the length; autoresets keep it
+            self.length = 1 + seed % 3
+        self.t = 0
+        return super().reset(seed=seed)
+
+    def step(self, action):
+        self.t += 1
+        return np.zeros(2), 1.0, self.t >= self.length, False, {}
+
+
+if "SeedLength-v0" not in gym.registry:
+    gym.register("SeedLength-v0", entry_point=SeedLength, max_episode_steps=10)
