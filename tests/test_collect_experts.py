@@ -199,6 +199,16 @@ def test_planner_experts_write_demonstrations(tmp_path, env_id, planner, extra):
         assert default["success_rate"] == 1.0 and default["expert_eval_success_rate"] == 1.0
 
 
+def test_demo_success_only_keeps_no_failed_episode(tmp_path):
+    """A planner too small to reach Ant-goal's target fails every episode: --demo-success-only keeps none of them,
+    so nothing is written and the one-line error says why."""
+    proc = run_script("collect_experts.py", "--env-id", "faopd_envs:AntGoal-v0", "--planner", "mppi", "--mppi-samples",
+                      "4", "--mppi-horizon", "3", "--mppi-knots", "2", "--demo-success-only", "--eval-episodes", "1",
+                      "--num-demo-episodes", "2", "--demo-sizes", "", cwd=tmp_path)
+    assert proc.returncode != 0 and "0 succeed (--demo-success-only" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr and not list(tmp_path.glob("demos/*.npz"))
+
+
 def test_planner_collection_resumes(tmp_path):
     """Finished episodes are saved as they come; a restarted collection reuses them and runs only the rest."""
     progress = str(tmp_path / "progress.npz")
