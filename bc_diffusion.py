@@ -342,7 +342,8 @@ def load_checkpoint(path, args):
     another script or with other flags. Flags not given on the command line take the run's own values (in
     `args`), so `--resume <checkpoint>` alone continues the run as it was started."""
     if not os.path.isfile(path):
-        early = os.path.isfile(os.path.join(os.path.dirname(path), "eval.csv"))  # killed before its first checkpoint
+        early = os.path.basename(path) == "checkpoint.pt" and os.path.isfile(  # killed before its first checkpoint
+            os.path.join(os.path.dirname(path), "eval.csv"))
         sys.exit(f"error: --resume {path!r} is not a file; " + (
             "its run was stopped before its first checkpoint: start it afresh (delete that folder)" if early else
             "pass the checkpoint.pt of an interrupted run"))
@@ -426,6 +427,10 @@ def check_args(args):
         # (at --eval-checkpoint the saved model's T decides: load_model)
         sys.exit(f"error: --num-inference-steps {args.num_inference_steps} exceeds --num-diffusion-steps "
                  f"{args.num_diffusion_steps}; use at most that (0 or T: ancestral DDPM)")
+    alpha_bar_T = float(torch.prod(1 - make_betas(args.beta_schedule, args.num_diffusion_steps)))
+    if alpha_bar_T > 0.01:  # sampling starts from N(0, I): the last step must be (nearly) pure noise
+        sys.exit(f"error: --num-diffusion-steps {args.num_diffusion_steps} with --beta-schedule {args.beta_schedule} "
+                 f"ends at ᾱ_T = {alpha_bar_T:.2f}, not at noise, so its samples would be biased; use at least 2 steps")
 
 
 def time_embedding(t, dim):

@@ -505,7 +505,8 @@ def load_checkpoint(path, args):
     another script or with other flags. Flags not given on the command line take the run's own values (in
     `args`), so `--resume <checkpoint>` alone continues the run as it was started."""
     if not os.path.isfile(path):
-        early = os.path.isfile(os.path.join(os.path.dirname(path), "eval.csv"))  # killed before its first checkpoint
+        early = os.path.basename(path) == "checkpoint.pt" and os.path.isfile(  # killed before its first checkpoint
+            os.path.join(os.path.dirname(path), "eval.csv"))
         sys.exit(f"error: --resume {path!r} is not a file; " + (
             "its run was stopped before its first checkpoint: start it afresh (delete that folder)" if early else
             "pass the checkpoint.pt of an interrupted run"))
@@ -905,6 +906,7 @@ def check_teacher_flags(args):
 def check_args(args):
     check_ppo_flags(args)
     check_teacher_flags(args)
+    check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta ad_teacher_pool"})
     check_unused(args, [(args.beta > 0, "--beta > 0",
                          "fm_num_steps ad_action ad_sampler ad_reduction ad_states beta_schedule ad_weighting "
                          "ad_teacher_samples ad_teacher_steps ad_teacher_draw ad_teacher_pool "
@@ -915,7 +917,6 @@ def check_args(args):
                          "--ad-states teacher --ad-teacher-draw rollout", "ad_teacher_pool"),
                         (args.ad_states != "teacher", "--ad-states student or both",
                          "ad_weighting ad_sampler fm_num_steps")])
-    check_flags(args, {"≥ 1": "fm_num_steps ad_teacher_samples ad_teacher_steps", "≥ 0": "beta ad_teacher_pool"})
 
 
 if __name__ == "__main__":

@@ -482,7 +482,8 @@ def load_checkpoint(path, args):
     another script or with other flags. Flags not given on the command line take the run's own values (in
     `args`), so `--resume <checkpoint>` alone continues the run as it was started."""
     if not os.path.isfile(path):
-        early = os.path.isfile(os.path.join(os.path.dirname(path), "eval.csv"))  # killed before its first checkpoint
+        early = os.path.basename(path) == "checkpoint.pt" and os.path.isfile(  # killed before its first checkpoint
+            os.path.join(os.path.dirname(path), "eval.csv"))
         sys.exit(f"error: --resume {path!r} is not a file; " + (
             "its run was stopped before its first checkpoint: start it afresh (delete that folder)" if early else
             "pass the checkpoint.pt of an interrupted run"))

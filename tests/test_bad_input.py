@@ -14,6 +14,7 @@ FAOPD_CASES = [
     (["--total-timesteps", "-5"], "error: --total-timesteps is -5; it must be ≥ 1"),
     (["--eval-episodes", "0"], "error: --eval-episodes is 0; it must be ≥ 1"),
     (["--beta", "-1"], "error: --beta is -1.0; it must be ≥ 0"),
+    (["--beta", "-1", "--ad-teacher-samples", "64"], "error: --beta is -1.0; it must be ≥ 0"),  # not "no effect"
     (["--learning-rate", "nan"], "error: --learning-rate is nan; it must be in (0, 1]"),
     (["--learning-rate", "1e39"], "error: --learning-rate is 1e+39; it must be in (0, 1]"),
     (["--gamma", "1.5"], "error: --gamma is 1.5; it must be in (0, 1]"),
@@ -82,7 +83,9 @@ OTHER_CASES = {
                    (["--learning-rate", "1e9"], "error: --learning-rate is 1000000000.0; it must be in (0, 1]")],
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1"),
                         (["--seed", "4294967296"], "error: --seed is 4294967296; it must be in [0, 2**31)"),
-                        (["--num-inference-steps", "200"], "error: --num-inference-steps 200 exceeds --num-diffusion-steps 100")],
+                        (["--num-inference-steps", "200"], "error: --num-inference-steps 200 exceeds --num-diffusion-steps 100"),
+                        (["--num-diffusion-steps", "1", "--beta-schedule", "linear"],  # was taken: ᾱ_T = 0.9
+                         "error: --num-diffusion-steps 1 with --beta-schedule linear ends at ᾱ_T = 0.90, not at noise")],
     "fpo.py": [(["--fpo-num-pairs", "0"], "error: --fpo-num-pairs is 0; it must be ≥ 1"),
                (["--demo-path", "/no/such.npz"], "error: --demo-path has no effect unless --reward fa-opd"),
                (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
