@@ -1,0 +1,318 @@
+"""Deliberate breakages of the scripts, each run against the tests that should see it: does the suite fail when
+the behaviour breaks? Each breakage replaces one line (as written, in every script that holds it, so the shared
+sections stay alike and only behaviour tests can catch it) in a temporary clone of this checkout, runs its tests
+with pytest -x, and reverts it.
+
+    python benchmark/breakages.py                 # all, ≈ 40 min on 2 cores
+    python benchmark/breakages.py 3 17            # by index
+    python benchmark/breakages.py --list
+
+A line that no script holds any more is reported as such (the code moved: update its entry). CAUGHT means a test
+failed; MISSED that every selected test passed (the rest of the suite may still catch it: run it to be sure).
+"""
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCRIPTS = ["ppo.py", "faopd_ppo.py", "gail_ppo.py", "drail_ppo.py", "fm_ppo.py", "fpo.py", "bc_flow.py",
+           "bc_diffusion.py", "collect_experts.py"]
+
+BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests that should see it)
+    ('learned reward never reaches PPO',
+     'rewards.copy_(learned_reward.view(args.num_steps, args.num_envs))',
+     'pass',
+     ['tests/test_behaviour.py']),
+    ('absorbing reward dropped',
+     'rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)',
+     'rewards += 0 * terms',
+     ['tests/test_behaviour.py', 'tests/test_absorbing.py']),
+    ('no bootstrap at truncation',
+     'truncation_bootstrap[step, cut] = args.gamma * final_value',
+     'truncation_bootstrap[step, cut] = 0.0 * final_value',
+     ['tests/test_behaviour.py']),
+    ('PPO clip range ×10',
+     'torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)',
+     'torch.clamp(ratio, 1 - 10 * args.clip_coef, 1 + 10 * args.clip_coef)',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py']),
+    ('teacher scores the sampled, unclipped actions',
+     'x_agent = teacher_input(states_norm, env_actions.reshape(-1, act_dim))',
+     'x_agent = teacher_input(states_norm, actions.reshape(-1, act_dim))',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py', 'tests/test_absorbing.py']),
+    ('AD term never added',
+     'return ad_weight() * ad_loss',
+     'return 0 * ad_weight() * ad_loss',
+     ['tests/test_faopd_run.py']),
+    ('resume drops the optimiser state',
+     '        optimizer.load_state_dict(resume_state["optimizer"])\n',
+     '',
+     ['tests/test_faults.py']),
+    ('GAE leaks across episode ends',
+     'delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam',
+     'delta + args.gamma * args.gae_lambda * lastgaelam',
+     ['tests/test_behaviour.py']),
+    ('entropy bonus sign flipped',
+     'loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef',
+     'loss = pg_loss + args.ent_coef * entropy_loss + v_loss * args.vf_coef',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py']),
+    ('expert states update the normaliser every iteration',
+     '        x_expert = torch.cat([teacher_input(agent.normalize(expert_obs), expert_actions),',
+     '        agent.obs_rms.update(expert_obs)\n        x_expert = torch.cat([teacher_input(agent.normalize(expert_obs), expert_actions),',
+     ['tests/test_faopd_run.py', 'tests/test_behaviour.py']),
+    ('WAIL gradient penalty ignored',
+     'loss = f_a.mean() - f_e.mean() + args.gp_lambda * penalty',
+     'loss = f_a.mean() - f_e.mean() + 0 * penalty',
+     ['tests/test_gail.py']),
+    ('evaluation samples actions',
+     'ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,',
+     'ev = evaluate_and_log(lambda o: agent.act(o, True), global_step,',
+     ['tests/test_faopd_run.py', 'tests/test_faults.py']),
+    ('Dist stratification off',
+     't = ((torch.arange(S, device=x1.device) + u) / S if stratified else u)',
+     't = (u if stratified else u)',
+     ['tests/test_faopd_math.py::test_dist_stratifies_t_which_keeps_it_unbiased_and_cuts_its_variance', 'tests/test_faopd_math.py']),
+    ('Dist CRN off',
+     'n_draws = 1 if common_random_numbers else 2',
+     'n_draws = 2',
+     ['tests/test_faopd_math.py', 'tests/test_faopd_run.py', 'tests/test_behaviour.py', 'tests/test_absorbing.py']),
+    ('reward sign flipped',
+     'return (dist0 - dist1) / temperature',
+     'return (dist1 - dist0) / temperature',
+     ['tests/test_faopd_math.py::test_discriminator_and_reward_identity', 'tests/test_behaviour.py::test_the_learned_reward_is_what_ppo_optimises']),
+    ('temperature ignored',
+     'return (dist0 - dist1) / temperature',
+     'return (dist0 - dist1) / 1.0',
+     ['tests/test_faopd_math.py::test_discriminator_and_reward_identity', 'tests/test_behaviour.py::test_the_learned_reward_is_what_ppo_optimises']),
+    ('teacher BCE agent label flipped',
+     '+ F.binary_cross_entropy_with_logits(logit_a, torch.zeros_like(logit_a)))\n    loss = bce',
+     '+ F.binary_cross_entropy_with_logits(logit_a, torch.ones_like(logit_a)))\n    loss = bce',
+     ['tests/test_faopd_math.py::test_teacher_loss_is_bce_of_d_plus_expert_flow_matching']),
+    ('expert FM loss dropped',
+     'loss = bce + args.expert_loss_rate * d1_e.mean() + args.agent_loss_rate * d1_a.mean()',
+     'loss = bce + args.agent_loss_rate * d1_a.mean()',
+     ['tests/test_faopd_math.py::test_teacher_loss_is_bce_of_d_plus_expert_flow_matching']),
+    ('conditional FM trained with noisy state time',
+     'err = (teacher(x_t, t, ones, t_state=ones)[:, state_dim:] - (a - a0)).pow(2)',
+     'err = (teacher(x_t, t, ones, t_state=t)[:, state_dim:] - (a - a0)).pow(2)',
+     ['tests/test_faopd_math.py::test_trained_teacher_samples_a_given_s', 'tests/test_faopd_run.py::test_ad_teacher_conditional_loss_fits_the_flow_of_a_given_s_beside_the_joint_one']),
+    ('conditional sampler half step',
+     'x[:, k:] += teacher(x, t, c, t_state=ones)[:, k:] / num_steps',
+     'x[:, k:] += teacher(x, t, c, t_state=ones)[:, k:] / (2 * num_steps)',
+     ['tests/test_faopd_math.py::test_conditional_sampler_samples_a_given_s_and_inpainting_does_not', 'tests/test_faopd_math.py::test_samplers_return_the_given_state_exactly']),
+    ('teacher Euler at step end',
+     't = torch.full((n,), step / num_steps, device=device)',
+     't = torch.full((n,), (step + 1) / num_steps, device=device)',
+     ['tests/test_faopd_math.py::test_the_teacher_sampler_takes_k_euler_steps_from_t_0', 'tests/test_faopd_math.py::test_conditional_sampler_samples_a_given_s_and_inpainting_does_not', 'tests/test_faopd_math.py::test_two_mode_teacher_generates_both_modes']),
+    ('FM target x1 instead of velocity',
+     'err = (teacher(x_t, t, c) - (x1 - x0)).pow(2)',
+     'err = (teacher(x_t, t, c) - x1).pow(2)',
+     ['tests/test_faopd_math.py::test_dist_estimator_matches_brute_force']),
+    ('AD discriminator weighting ignored',
+     'err = err * weights[:, None]',
+     'err = err * 1',
+     ['tests/test_faopd_run.py::test_discriminator_weighted_action_distillation']),
+    ('beta schedule linear ignored',
+     'if args.beta_schedule == "linear" else 1.0)',
+     'if False else 1.0)',
+     ['tests/test_faopd_run.py::test_a_linear_beta_schedule_falls_to_zero_and_changes_the_student']),
+    ('reward_update_freq ignored',
+     'if (iteration - 1) % args.reward_update_freq == 0:',
+     'if True:',
+     ['tests/test_faopd_run.py::test_reward_update_freq_skips_teacher_updates_and_logit_clip_bounds_the_reward']),
+    ('disc_updates ignored',
+     'for update in range(args.disc_updates):',
+     'for update in range(1):',
+     ['tests/test_faopd_run.py::test_reward_update_freq_skips_teacher_updates_and_logit_clip_bounds_the_reward', 'tests/test_faopd_run.py::test_hopper_end_to_end_writes_logs_model_and_reloads']),
+    ('logit clip ignored',
+     'learned_reward = logit.clamp(-args.logit_clip, args.logit_clip) if args.logit_clip > 0 else logit',
+     'learned_reward = logit',
+     ['tests/test_faopd_run.py::test_reward_update_freq_skips_teacher_updates_and_logit_clip_bounds_the_reward']),
+    ('reward offset ignored',
+     'learned_reward = learned_reward + args.reward_offset',
+     'learned_reward = learned_reward + 0.0',
+     ['tests/test_behaviour.py::test_the_learned_reward_is_what_ppo_optimises', 'tests/test_absorbing.py']),
+    ('expert absorbing pairs dropped',
+     'absorbing_pair.expand(num_expert_terminations, -1)])',
+     'absorbing_pair.expand(0, -1)])',
+     ['tests/test_absorbing.py']),
+    ('reward normalisation dropped',
+     'rewards /= torch.sqrt(return_rms.var.float() + 1e-8)',
+     'rewards /= 1.0',
+     ['tests/test_behaviour.py::test_the_learned_reward_is_what_ppo_optimises', 'tests/test_ppo_update.py']),
+    ('discounted return not reset at episode ends',
+     'discounted_return *= 1.0 - ends[step].numpy()',
+     'discounted_return *= 1.0',
+     ['tests/test_behaviour.py::test_the_learned_reward_is_what_ppo_optimises', 'tests/test_ppo_update.py']),
+    ('norm_obs_until ignored',
+     'if args.norm_obs and global_step <= args.norm_obs_until * args.total_timesteps:',
+     'if args.norm_obs:',
+     ['tests/test_faopd_run.py::test_observation_statistics_freeze_after_their_fraction_of_the_budget']),
+    ('lr never annealed',
+     'optimizer.param_groups[0]["lr"] = frac * args.learning_rate',
+     'optimizer.param_groups[0]["lr"] = args.learning_rate',
+     ['tests/test_ppo_update.py', 'tests/test_fm_ppo.py::test_fm_a2c_actor_learning_rate_is_its_own_and_anneals_with_the_critics']),
+    ('best model replaced by any later one',
+     'if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:',
+     'if True:',
+     ['tests/test_faults.py']),
+    ('resume forgets numpy RNG',
+     'np.random.set_state(resume_state["rng"]["numpy"])',
+     'pass',
+     ['tests/test_faults.py::test_each_ppo_script_restores_what_it_holds_itself', 'tests/test_faults.py::test_killed_mid_run_resumes_in_its_own_folder_from_anywhere']),
+    ('Welford variance misses the between-means term',
+     'm2 = self.var * self.count + batch_var * batch_count + delta**2 * self.count * batch_count / tot',
+     'm2 = self.var * self.count + batch_var * batch_count',
+     ['tests/test_ppo_update.py', 'tests/test_behaviour.py::test_init_model_starts_from_the_saved_weights_and_observation_normaliser']),
+    ('obs normaliser clip ignored',
+     'return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -self.clip, self.clip).float()',
+     'return ((x - self.mean) / torch.sqrt(self.var + 1e-8)).float()',
+     ['tests/test_ppo_update.py', 'tests/test_behaviour.py::test_init_model_starts_from_the_saved_weights_and_observation_normaliser']),
+    ('DRAIL logit sign',
+     'return loss_agent - loss_expert',
+     'return loss_expert - loss_agent',
+     ['tests/test_drail.py']),
+    ('DRAIL alpha_bars not cumulative',
+     'return torch.cumprod(1 - torch.linspace(args.beta_start, args.beta_end, T), 0)',
+     'return 1 - torch.linspace(args.beta_start, args.beta_end, T)',
+     ['tests/test_drail.py']),
+    ('DDPM sampling without noise',
+     'a = mean + ((1 - ab_prev) / (1 - ab) * beta).sqrt() * torch.randn_like(a) if k > 0 else mean',
+     'a = mean',
+     ['tests/test_bc.py']),
+    ('DDIM last step returns the noisy action',
+     '            if i + 1 == len(steps):\n                return a0',
+     '            if i + 1 == len(steps):\n                return a',
+     ['tests/test_bc.py::test_diffusion_sampling_returns_the_data_point_an_exact_predictor_denoises_to', 'tests/test_bc.py']),
+    ('bc_flow Euler at step end',
+     'a = a + self.velocity(a, torch.full((len(s),), k / num_steps, device=s.device), s) / num_steps',
+     'a = a + self.velocity(a, torch.full((len(s),), (k + 1) / num_steps, device=s.device), s) / num_steps',
+     ['tests/test_bc.py']),
+    ('bc_flow --deterministic ignored',
+     'a = torch.zeros(len(s), self.act_dim, device=s.device) if deterministic else',
+     'a = torch.zeros(len(s), self.act_dim, device=s.device) if False else',
+     ['tests/test_bc.py']),
+    ('bc_flow loss target',
+     'return (self.velocity(a_t, t, s) - (actions - a0)).pow(2).sum(1).mean()',
+     'return (self.velocity(a_t, t, s) - actions).pow(2).sum(1).mean()',
+     ['tests/test_bc.py']),
+    ('bc_diffusion clip_sample ignored',
+     'return a0.clamp(-self.clip_sample, self.clip_sample) if self.clip_sample > 0 else a0',
+     'return a0',
+     ['tests/test_bc.py']),
+    ('FPO log-ratio sign',
+     'logratio = (b_old_losses[mb_inds] - losses).mean(1)',
+     'logratio = (losses - b_old_losses[mb_inds]).mean(1)',
+     ['tests/test_fpo.py']),
+    ('FM-PPO ratio bound removed',
+     'return logratio.clamp(max=MAX_LOGRATIO).exp()',
+     'return logratio.exp()',
+     ['tests/test_fm_ppo.py']),
+    ('CNF log-prob trace sign',
+     'return gaussian_log_prob(a, 0.0, agent.noise_scale) - integral',
+     'return gaussian_log_prob(a, 0.0, agent.noise_scale) + integral',
+     ['tests/test_fm_ppo.py']),
+    ("chain log-prob drops a_0's density",
+     'return gaussian_log_prob(chains[:, 0], 0.0, agent.noise_scale) + steps',
+     'return steps',
+     ['tests/test_fm_ppo.py']),
+    ('A2C actor sample not clipped',
+     'a_new = torch.clamp(a_new, action_low, action_high)',
+     'a_new = a_new',
+     ['tests/test_fm_ppo.py']),
+    ('VAIL dual ascent sign',
+     'return max(0.0, beta + args.vail_beta_lr * (kl - args.vail_info_constraint))',
+     'return max(0.0, beta + args.vail_beta_lr * (args.vail_info_constraint - kl))',
+     ['tests/test_gail.py::test_vail_coefficient_rises_when_kl_exceeds_target']),
+    ('AIRL log pi not subtracted',
+     'return disc(s, a, s_next, term, gamma) - log_pi',
+     'return disc(s, a, s_next, term, gamma)',
+     ['tests/test_gail.py::test_airl_reward_is_f_minus_log_pi']),
+    ('GAIL softplus reward ignored',
+     'return F.softplus(out)',
+     'return out',
+     ['tests/test_gail.py::test_softplus_reward_is_minus_log_one_minus_d']),
+    ('WAIL centring ignored',
+     'return out - 0.5 * (disc(*expert_pairs[:2]).mean() + out.mean())',
+     'return out',
+     ['tests/test_gail.py::test_wail_center_pays_the_critic_less_its_midpoint_whatever_its_level']),
+    ('eval returns counted after episode end',
+     'returns += reward * running',
+     'returns += reward',
+     ['tests/test_behaviour.py::test_each_evaluation_episode_counts_to_its_own_end', 'tests/test_behaviour.py::test_success_is_recorded', 'tests/test_faults.py::test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result']),
+    ('demo action bounds check dropped',
+     'if (act < low - 1e-5).any() or (act > high + 1e-5).any():',
+     'if False:',
+     ['tests/test_bad_input.py::test_demonstrations_of_another_env_or_out_of_bounds_are_refused']),
+    ('collect success-only filter ignored',
+     'and (e["successes"].max() > 0 or not args.demo_success_only)]',
+     'and (True or not args.demo_success_only)]',
+     ['tests/test_collect_experts.py::test_demo_success_only_keeps_no_failed_episode', 'tests/test_collect_experts.py']),
+    ('truncation treated like no end',
+     'ends[step] = torch.as_tensor(terminations | truncations, dtype=torch.float32)',
+     'ends[step] = torch.as_tensor(terminations, dtype=torch.float32)',
+     ['tests/test_behaviour.py::test_a_time_limit_cut_bootstraps_and_a_termination_does_not', 'tests/test_ppo_update.py']),
+    ('AD --ad-action mean ignored',
+     'student_action = mean if args.ad_action == "mean" else',
+     'student_action = mean + agent.actor_logstd.exp() * torch.randn_like(mean) if args.ad_action == "mean" else',
+     ['tests/test_faopd_run.py::test_action_distillation_variants_run_and_differ']),
+    ('eval.csv not truncated on resume',
+     'kept = f.readlines()[:1 + resume_state["eval_rows"]]',
+     'kept = f.readlines()',
+     ['tests/test_faults.py']),
+    ('resume with another demo file accepted',
+     'if resume_state and resume_state.get("demo_sha256", metadata["sha256"]) != metadata["sha256"]:',
+     'if False:',
+     ['tests/test_faults.py::test_bc_killed_after_an_evaluation_resumes_with_every_row_and_refuses_a_damaged_eval_csv', 'tests/test_faopd_run.py::test_resume_follows_a_moved_demo_file_and_refuses_a_flag_newer_than_the_run']),
+]
+
+
+def main(argv):
+    if "--list" in argv:
+        for i, (name, _, _, tests) in enumerate(BREAKAGES):
+            print(f"{i:2d} {name}: {' '.join(tests)}")
+        return 0
+    try:
+        only = {int(a) for a in argv}
+    except ValueError:
+        sys.exit("error: pass breakage indices (see --list)")
+    if only - set(range(len(BREAKAGES))):
+        sys.exit(f"error: indices run from 0 to {len(BREAKAGES) - 1} (see --list)")
+    missed = caught = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        clone = os.path.join(tmp, "clone")
+        subprocess.run(["git", "clone", "-q", REPO, clone], check=True)
+        for name in SCRIPTS + ["tests"]:  # the working tree's scripts and tests, committed or not
+            subprocess.run(["cp", "-r", os.path.join(REPO, name), clone], check=True)
+        for i, (name, old, new, tests) in enumerate(BREAKAGES):
+            if only and i not in only:
+                continue
+            tests = [t for t in tests if t.split("::")[0] == t or t.split("::")[0] not in tests]  # a file holds its tests
+            paths = [os.path.join(clone, s) for s in SCRIPTS if old in open(os.path.join(clone, s)).read()]
+            if not paths:
+                print(f"{i:2d} NO LINE | {name}", flush=True)
+                continue
+            saved = {p: open(p).read() for p in paths}
+            start = time.time()
+            try:
+                for p in paths:
+                    open(p, "w").write(saved[p].replace(old, new))
+                proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-n", "2", "--dist", "loadfile",
+                                       "-p", "no:cacheprovider", *tests], cwd=clone, capture_output=True, text=True)
+            finally:
+                for p in paths:
+                    open(p, "w").write(saved[p])
+            summary = proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.stderr.strip()[-200:]
+            failed = [line.split(" ")[1] for line in proc.stdout.splitlines() if line.startswith("FAILED")]
+            caught += proc.returncode != 0
+            missed += proc.returncode == 0
+            print(f"{i:2d} {'CAUGHT' if proc.returncode else 'MISSED'} | {name} | {len(paths)} scripts | {summary} | "
+                  f"{failed[:2]} | {time.time() - start:.0f} s", flush=True)
+    print(f"caught {caught} of {caught + missed}")
+    return 1 if missed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
