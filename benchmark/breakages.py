@@ -1,9 +1,9 @@
 """Deliberate breakages of the scripts, each run against the tests that should see it: does the suite fail when
 the behaviour breaks? Each breakage replaces one line (as written, in every script that holds it, so the shared
 sections stay alike and only behaviour tests can catch it) in a temporary clone of this checkout, runs its tests
-with pytest -x, and reverts it.
+with pytest -x in one process (so the first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all, ≈ 40 min on 2 cores
+    python benchmark/breakages.py                 # all, about an hour (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
 
@@ -299,8 +299,8 @@ def main(argv):
             try:
                 for p in paths:
                     open(p, "w").write(saved[p].replace(old, new))
-                proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-n", "2", "--dist", "loadfile",
-                                       "-p", "no:cacheprovider", *tests], cwd=clone, capture_output=True, text=True)
+                proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
+                                      cwd=clone, capture_output=True, text=True)  # one process: -x stops at once
             finally:
                 for p in paths:
                     open(p, "w").write(saved[p])
