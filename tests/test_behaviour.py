@@ -1,12 +1,16 @@
 """What the scripts are for, checked from outside: the learned reward is what PPO optimises, the teacher scores
 the executed actions, a termination collects the absorbing reward for ever, a time-limit cut bootstraps, success is
-recorded, each evaluation episode counts to its own end, every GAIL variant is a different method, and bc_flow's K is the number of Euler steps it takes."""
+recorded, each evaluation episode counts to its own end, every GAIL variant is a different method, and bc_flow's
+K is the number of Euler steps it takes."""
 
 import csv
 import os
 
+import numpy as np
 import pytest
 import torch
+
+import ppo
 
 from conftest import FAST, TINY, last_line, run_dirs, run_script, scalar_series
 
@@ -150,10 +154,7 @@ def test_gail_variants_are_different_methods(tmp_path, hopper_demo):
 def test_each_evaluation_episode_counts_to_its_own_end(fake_env_demos):
     """evaluate() runs one episode per env and stops counting an env's reward when its episode ends, though the
     others run on (and it autoresets): on SeedLength-v0 each return is the episode's own length, 1 + seed mod 3."""
-    import numpy as np
-
-    import ppo
-    args = ppo.Args(env_id="fake_envs:SeedLength-v0")
+    args = ppo.Args(env_id="fake_envs:SeedLength-v0")  # the fixture registers tests/fake_envs.py's tasks
     returns, successes, lengths = ppo.evaluate(lambda obs: np.zeros((len(obs), 1)), args, 6, seed=4)
     expected = [1 + (4 + i) % 3 for i in range(6)]  # env i is reset with seed + i
     assert returns.tolist() == expected and lengths.tolist() == expected and not successes.any()

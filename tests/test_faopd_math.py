@@ -139,7 +139,7 @@ class TimeOnlyField(torch.nn.Module):
     Σ_k 2(k/K)/K = (K − 1)/K (the exact flow would move it by 1)."""
 
     def forward(self, x_t, t, c, t_state=None):
-        return 2 * t[:, None].expand_as(x_t).clone()
+        return 2 * t[:, None].expand_as(x_t)
 
 
 @pytest.mark.parametrize("sampler", ["joint", "conditional", "inpaint"])

@@ -2,8 +2,8 @@
 (`reward-scaling`, `gae`, `ppo-update`, `ppo-step`), executed as written on batches set by hand, against the
 discounted return's running std, GAE, the clipped surrogate, the value loss and the Gaussian's entropy computed
 here from their definitions (Schulman et al. 2016, 2017), and the observation normaliser against pooled
-statistics: a changed clip, sign, coefficient or episode cut fails it. The sections are word-for-word the same in every script
-(test_shared_sections), so ppo.py's copy stands for all."""
+statistics: a changed clip, sign, coefficient or episode cut fails it. The sections are word-for-word the same in
+every script (test_shared_sections), so ppo.py's copy stands for all."""
 
 import math
 import os
@@ -116,6 +116,13 @@ def test_the_update_minimises_the_clipped_surrogate_value_loss_and_entropy_bonus
     assert 0.3 < ns["clipfracs"][0] < 0.9  # the clip binds for some transitions and not for others
 
 
+def pooled_with_prior(rows, prior=1e-4):
+    """Mean and variance of `rows` pooled with RunningMeanStd's prior (mean 0, var 1, weight `prior`): the
+    count-weighted variances plus the spread of the two means."""
+    n, mean = len(rows), rows.mean(0)
+    return n * mean / (n + prior), (prior + n * rows.var(0) + mean**2 * prior * n / (n + prior)) / (n + prior)
+
+
 @pytest.mark.parametrize("carried", [False, True])
 def test_rewards_are_divided_by_the_running_std_of_the_discounted_return_and_clipped(carried):
     """`reward-scaling` (CleanRL's NormalizeReward): G_t = γ G_{t−1} + r_t, restarted after each episode end and
@@ -137,9 +144,7 @@ def test_rewards_are_divided_by_the_running_std_of_the_discounted_return_and_cli
             returns.append(g[e])
             if ends[t, e]:
                 g[e] = 0.0
-    n, prior = len(returns), 1e-4
-    mean = np.mean(returns)  # pooled with the prior: count-weighted variances plus the spread of the two means
-    var = (prior * 1.0 + n * np.var(returns) + mean**2 * prior * n / (prior + n)) / (prior + n)
+    _, var = pooled_with_prior(np.array(returns))
     expected = np.clip(raw.numpy() / np.sqrt(var + 1e-8), -clip, clip)
     assert np.allclose(ns["rewards"].numpy(), expected, atol=1e-5)
     assert (np.abs(expected) == clip).any() and (np.abs(expected) < clip).any()  # the clip binds, not everywhere
@@ -154,10 +159,7 @@ def test_the_observation_normaliser_pools_every_batch_and_clips_at_ten_std():
     rms = ppo.RunningMeanStd(2)
     for batch in batches:
         rms.update(batch)
-    rows, prior = np.concatenate(batches), 1e-4
-    n, mean = len(rows), rows.mean(0)
-    expected_mean = n * mean / (n + prior)
-    expected_var = (prior + n * rows.var(0) + mean**2 * prior * n / (n + prior)) / (n + prior)
+    expected_mean, expected_var = pooled_with_prior(np.concatenate(batches))
     assert np.allclose(rms.mean.numpy(), expected_mean) and np.allclose(rms.var.numpy(), expected_var)
     std = np.sqrt(expected_var + 1e-8)
     x = np.stack([expected_mean + 3 * std, expected_mean - 25 * std])
