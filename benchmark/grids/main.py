@@ -21,9 +21,10 @@ TASKS = {  # as in faopd6
 }
 # fa-opd, fp and dp on every task but Ant-goal's fa-opd are faopd6's runs, and Maze2d's ppo-true-reward fm_heads',
 # copied into benchmark/results/main/runs/: the same commands, the exp-name in their final.json aside; so are
-# WAIL's seeds 1-2 where pilots_wail ran them (`wail-center`: gail_ppo.py's default since). Ant-goal's
-# runs wait for a Markov expert (README "FA-OPD on the six tasks"). The rest (the copied runs count as finished):
-#     python benchmark/run.py main --workers 2 --no-report --only '^(?!faopd_envs:AntGoal)'
+# WAIL's seeds 1-2 where pilots_wail ran them (`wail-center`: gail_ppo.py's default since). Ant-goal runs from
+# its shipped (MPPI) demonstrations like every task, FA-OPD's there being faopd6's too; the column is rerun if a
+# Markov expert replaces them (README "FA-OPD on the six tasks"). The rest (the copied runs count as finished):
+#     python benchmark/run.py main --workers 2 --no-report --only '^(?!faopd_envs:AntGoal-v0__fa-opd__)'
 ALGORITHMS = {
     "gail": "gail_ppo.py --variant gail",
     "vail": "gail_ppo.py --variant vail",
