@@ -10,6 +10,8 @@ Writes benchmark/results/<study>/:
                  the step budgets stated
   normalized.md  expert-normalised scores (random policy = 0, the demonstrations' expert = 1) per task, and the
                  interquartile mean over all runs and tasks with a 95 % stratified-bootstrap confidence interval
+  ranking.md     per task, the paper's methods ranked here and in the paper, the best's 95 % interval and who
+                 reaches it
   improvement.md the probability that a run of fa-opd ends above a run of each other method (rliable's), with a
                  95 % stratified-bootstrap confidence interval
   runs.md        every run: final score, median SPS, wall-clock
@@ -282,6 +284,55 @@ def improvement_table(records, method="fa-opd", reps=2000, seed=0):
             "the tasks both have.\n")
 
 
+def competition_ranks(means):
+    """{name: mean} → {name: rank}, 1 the highest; equal means share the better rank (1, 1, 3)."""
+    return {name: 1 + sum(other > mean for other in means.values()) for name, mean in means.items()}
+
+
+def ranking_table(records, method="fa-opd", reps=2000, seed=0):
+    """Per task, the paper's methods (those with a row in its table) ranked by their mean final score here and, among
+    the same methods, in the paper; the best here with a 95 % bootstrap interval of its mean (its runs resampled),
+    and which methods' means reach that interval's lower end. Then how often each is best or within it."""
+    rng = np.random.default_rng(seed)
+    scores = {}
+    for r in records:
+        if paper_method(r["algorithm"]):
+            scores.setdefault(r["task"], {}).setdefault(r["algorithm"], []).append(final_score(r))
+    scores = {task: {a: np.array(v) for a, v in by_algo.items()} for task, by_algo in scores.items() if len(by_algo) > 1}
+    if not scores:
+        return ""
+    algorithms = list(dict.fromkeys(a for by_algo in scores.values() for a in by_algo))
+    lines = ["| task | best here: mean [95 % CI] | within its interval | the paper's best of these | "
+             + " | ".join(f"{a}: rank here (paper)" for a in algorithms) + " |",
+             "|---|---|---|---|" + "---|" * len(algorithms)]
+    within_count = dict.fromkeys(algorithms, 0)
+    for task, by_algo in scores.items():
+        metric = metric_of(task)
+        means = {a: float(v.mean()) for a, v in by_algo.items()}
+        ranks = competition_ranks(means)
+        paper = {a: PAPER[paper_method(a)].get(paper_task(task)) for a in by_algo}
+        paper = {a: value for a, value in paper.items() if value is not None}
+        paper_ranks = competition_ranks(paper)
+        best = max(means, key=means.get)
+        resampled = [rng.choice(by_algo[best], size=len(by_algo[best])).mean() for _ in range(reps)]
+        low, high = np.percentile(resampled, 2.5), np.percentile(resampled, 97.5)
+        within = [a for a in by_algo if means[a] >= low - 1e-9]
+        for a in within:
+            within_count[a] += 1
+        paper_best = ", ".join(a for a in paper_ranks if paper_ranks[a] == 1) or "–"
+        cells = [f"{ranks[a]} ({paper_ranks.get(a, '–')})" if a in by_algo else "–" for a in algorithms]
+        lines.append(f"| {task} | {best} {fmt(means[best], metric)} [{fmt(low, metric)}, {fmt(high, metric)}] | "
+                     f"{', '.join(within)} | {paper_best} | " + " | ".join(cells) + " |")
+    tasks_of = {a: sum(a in by_algo for by_algo in scores.values()) for a in algorithms}
+    lines.append("| best or within the best's interval | | | | "
+                 + " | ".join(f"{within_count[a]} of {tasks_of[a]} tasks" for a in algorithms) + " |")
+    return ("\n".join(lines) + "\n\nRanks among the paper's methods that have runs on the task (ppo-true-reward and "
+            "variants are not ranked), by the mean final score over seeds, equal means sharing a rank; in brackets the "
+            "rank the paper's main table gives the same methods on that task, at its budgets. Within its interval: "
+            "the methods whose mean is at least the lower end of the 95 % interval of the best's mean (its runs "
+            f"resampled with replacement, {reps} times).\n")
+
+
 def normalized_table(records, refs):
     tasks = [t for t in dict.fromkeys(r["task"] for r in records) if t in refs]
     if not tasks:
@@ -392,7 +443,8 @@ def write_report(grid, runs, workdir=REPO, update_readme=False):
     tasks = list(dict.fromkeys(r["task"] for r in records))
     refs = reference_scores(tasks, os.path.join(out_dir, "reference_scores.json"))
     parts = {"table.md": main_table(records, grid), "normalized.md": normalized_table(records, refs),
-             "improvement.md": improvement_table(records), "runs.md": runs_table(records)}
+             "improvement.md": improvement_table(records), "ranking.md": ranking_table(records),
+             "runs.md": runs_table(records)}
     for name, text in parts.items():
         if text:
             open(os.path.join(out_dir, name), "w").write(text)
@@ -403,6 +455,8 @@ def write_report(grid, runs, workdir=REPO, update_readme=False):
                 "normalized": f"#### Expert-normalised scores\n\n{parts['normalized.md']}\n",
                 "improvement": f"#### Probability of improvement\n\n{parts['improvement.md']}\n"
                 if parts["improvement.md"] else "",
+                "ranking": f"#### Ranking per task, here and in the paper\n\n{parts['ranking.md']}\n"
+                if parts["ranking.md"] else "",
                 "curves": "#### Learning curves\n\n" + "".join(
                     f"![{t}](benchmark/results/{grid.STUDY}/curves_{t.replace(':', '_')}.png)\n" for t in tasks) + "\n",
                 "runs": f"#### Runs\n\n{parts['runs.md']}"}

@@ -309,6 +309,15 @@ def test_report_on_synthetic_logs(tmp_path):
     point, lo, hi = report.stratified_bootstrap_iqm({"a": np.array([0.2, 0.4, 0.6, 0.8])})
     assert lo <= point <= hi and 0.2 <= lo and hi <= 0.8
     assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | – | 800.0 (1,000) | – | – | 2.0 min |" in open(out / "runs.md").read()
+    # Ranks on Hopper: fa-opd (mean 2000) 1, fp (1500) 2, gail (600) 3; the paper's among the three: FA-OPD 3358.9,
+    # GAIL 2921.7, FP 1950.4. The best's mean resampled from (1000, 2000, 3000) is 1000 or 3000 with chance 1/27 each
+    # (> 2.5 %): its interval is [1000, 3000], which fp's 1500 reaches and gail's 600 does not. Fetch-pick has
+    # fa-opd alone: nothing to rank.
+    ranking = open(out / "ranking.md").read()
+    assert "| Hopper-v5 | fa-opd 2000.0 [1000.0, 3000.0] | fa-opd, fp | fa-opd | 1 (1) | 3 (2) | 2 (3) |" in ranking
+    assert "| best or within the best's interval | | | | 1 of 1 tasks | 0 of 1 tasks | 1 of 1 tasks |" in ranking
+    assert "FetchPick" not in ranking.split("\n\n")[0]
+    assert report.competition_ranks({"a": 1.0, "b": 1.0, "c": 0.0, "d": 2.0}) == {"a": 2, "b": 2, "c": 4, "d": 1}
     for name in ("curves_Hopper-v5.png", "curves_faopd_envs_FetchPick-v0.png"):
         assert os.path.getsize(out / name) > 10_000
     assert "Made by `python benchmark/run.py synthetic`" in text
