@@ -1,6 +1,8 @@
-"""Shared helpers: run a top-level script in a subprocess, and make small demonstration files."""
+"""Shared helpers: run a top-level script in a subprocess or its shared sections in this process, and make small
+demonstration files."""
 
 import os
+import textwrap
 import subprocess
 import sys
 
@@ -28,6 +30,29 @@ FAST = {"faopd_ppo.py": ["--num-samples", "8", "--ad-teacher-samples", "64", "--
                         "--disc-updates", "2"],
         "gail_ppo.py": ["--disc-epochs", "1"], "drail_ppo.py": ["--disc-epochs", "1", "--num-samples", "1"],
         "fpo.py": ["--reward", "fa-opd", "--num-samples", "8", "--disc-updates", "2"]}
+
+
+def section_code(script, first, last):
+    """A script's lines from section `first` to the end of section `last` (markers dropped), dedented as one block."""
+    lines, inside = [], False
+    for line in open(os.path.join(ROOT, script)):
+        if line.strip() == f"# >>> shared: {first}":
+            inside = True
+        if inside and "# >>> shared:" not in line and "# <<< shared:" not in line:
+            lines.append(line)
+        if line.strip() == f"# <<< shared: {last}":
+            break
+    assert inside and lines, f"no section {first} in {script}"
+    return textwrap.dedent("".join(lines))
+
+
+def run_script_sections(script, module, first, last, **names):
+    """Execute sections `first`..`last` of `script` as written, in a namespace of its `module`'s imports and
+    functions (as the loop sees them) updated with `names`; returns the namespace."""
+    namespace = dict(vars(module))
+    namespace.update(names)
+    exec(compile(section_code(script, first, last), f"{script}:{first}..{last}", "exec"), namespace)
+    return namespace
 
 
 def run_script(script, *args, cwd, timeout=300, background=False):

@@ -234,3 +234,19 @@ def test_hopper_demonstrations_are_shipped():
     assert pools and json.loads(str(load(pools[0])["metadata"]))["num_trajectories"] >= 25
     one = json.loads(str(load(os.path.join(ROOT, "demos", "Hopper-v5.npz"))["metadata"]))
     assert one["num_transitions"] == 1000
+
+
+def test_a_transition_budget_cuts_the_last_episode_as_a_time_limit_would():
+    """--demo-sizes 7transitions from episodes of 5 steps: the first episode whole (its termination kept), the first
+    2 steps of the second, whose cut is a truncation (the expert did not fail there), not a termination; the pool's
+    own episodes are untouched."""
+    def episode(terminated):
+        flags = np.zeros(5, dtype=bool)
+        return {"rewards": np.arange(5.0), "terminations": flags | (np.arange(5) == 4) & terminated,
+                "truncations": flags | (np.arange(5) == 4) & (not terminated), "observations": np.zeros((5, 2))}
+    pool = [episode(True), episode(False), episode(True)]
+    cut = ce.first_transitions(pool, 7)
+    assert [len(e["rewards"]) for e in cut] == [5, 2]
+    assert cut[0]["terminations"].tolist() == [False] * 4 + [True] and not cut[0]["truncations"].any()
+    assert cut[1]["terminations"].tolist() == [False, False] and cut[1]["truncations"].tolist() == [False, True]
+    assert pool[1]["truncations"].tolist() == [False] * 4 + [True] and not pool[1]["terminations"].any()

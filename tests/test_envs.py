@@ -50,6 +50,20 @@ def test_maze_success_and_failure():
     assert np.linalg.norm(obs[:2] - obs[4:]) > 5
 
 
+def test_maze_success_is_within_half_a_unit_of_the_goal():
+    """README "Tasks": success within 0.5 of the goal. The point set down at rest 0.4 and 0.6 from it, towards an
+    open cell: the first succeeds and ends the episode, the second does not."""
+    env = gym.make("faopd_envs:Maze2d-v0", goal_noise_ratio=0.0, init_noise_ratio=0.0)
+    outcomes = {}
+    for offset in (0.4, 0.6):
+        obs, _ = env.reset(seed=0, options={"start_cell": (1, 1), "goal_cell": (1, 2)})
+        task_of(env, faopd_envs.Maze2d).maze_env.point_env.set_state(obs[4:] - np.array([offset, 0.0]), np.zeros(2))
+        obs, reward, terminated, _, info = env.step(np.zeros(2))
+        assert np.linalg.norm(obs[:2] - obs[4:]) == pytest.approx(offset, abs=0.01)
+        outcomes[offset] = (info["success"], terminated, reward)
+    assert outcomes == {0.4: (True, True, 1.0), 0.6: (False, False, 0.0)}
+
+
 def test_maze_coverage_subsets_are_nested():
     cells = {c: set(faopd_envs.maze_cells(c)) for c in (0.25, 0.5, 0.75, 1.0)}
     assert cells[0.25] < cells[0.5] < cells[0.75] < cells[1.0]

@@ -1,10 +1,14 @@
 """The math of faopd_ppo.py: Dist estimator, D, the reward identity, the action-target samplers against a
 Gaussian joint's known conditional, a two-mode teacher."""
 
+import contextlib
+import types
+
 import pytest
 import torch
 
 import faopd_ppo as fa
+from conftest import run_script_sections
 
 
 def small_args(**overrides):
@@ -317,3 +321,52 @@ def test_label_repeat_widens_the_teachers_label_input(arch):
             x, t = torch.randn(4, 5), torch.rand(4)
             assert not torch.allclose(teacher(x, t, torch.zeros(4)), teacher(x, t, torch.ones(4)))
     assert widths[3] - widths[1] == 4
+
+
+@pytest.mark.parametrize("arch", ["mlp", "resnet"])
+def test_the_teacher_takes_the_state_parts_flow_time_apart_from_the_actions(arch):
+    """v_θ(x_t, t | c, t_s): t_s defaults to t (the joint flow of Dist) and, given apart (t_s = 1: the state part
+    clean, the flow of a | s the action targets need), changes the output; a teacher blind to t_s would fit
+    both flows as one, which the 2-d Gaussian of test_trained_teacher_samples_a_given_s does not show."""
+    torch.manual_seed(0)
+    teacher = fa.Teacher(5, small_args(teacher_arch=arch))
+    x, t, c = torch.randn(8, 5), torch.rand(8), torch.ones(8)
+    with torch.no_grad():
+        joint, also_joint, clean_state = teacher(x, t, c), teacher(x, t, c, t_state=t), teacher(x, t, c, torch.ones(8))
+    assert torch.equal(joint, also_joint)
+    assert (joint - clean_state).abs().max() > 1e-3
+
+
+def test_the_teacher_update_passes_over_the_pairs_reshuffled_after_each_pass():
+    """The `teacher-update` section as written (faopd_ppo.py's; word-for-word fm_ppo's and fpo's), the teacher's
+    loss replaced by a recorder: --disc-updates 15 over 40 expert and 40 rollout pairs in minibatches of 8 are three
+    passes of five minibatches, each pass every pair once, in a new order each pass."""
+    torch.manual_seed(0)
+    obs_dim, act_dim, num_steps, num_envs = 2, 1, 5, 8
+    seen = []
+
+    def recording_loss(teacher, x_expert, x_agent, args, state_dim, fit_conditional):
+        seen.append((x_expert[:, 0].tolist(), x_agent[:, 0].tolist()))  # column 0: the pair's id
+        return torch.zeros((), requires_grad=True) * 1.0, {}
+
+    args = types.SimpleNamespace(absorbing=True, reward_update_freq=1, disc_batch_size=8, disc_updates=15,
+                                 temperature=0.1)
+    raw_obs = torch.arange(100.0, 140.0).repeat_interleave(obs_dim).view(num_steps, num_envs, obs_dim)
+    expert_obs = torch.arange(40.0).repeat_interleave(obs_dim).view(40, obs_dim)
+    optimizer = types.SimpleNamespace(zero_grad=lambda: None, step=lambda: None)
+    writer = types.SimpleNamespace(add_scalar=lambda *a: None)
+    run_script_sections(
+        "faopd_ppo.py", fa, "teacher-update", "teacher-update", args=args, raw_obs=raw_obs, obs_dim=obs_dim,
+        act_dim=act_dim, env_actions=torch.zeros(num_steps, num_envs, act_dim), terms=torch.zeros(num_steps, num_envs),
+        agent=types.SimpleNamespace(normalize=lambda x: torch.as_tensor(x, dtype=torch.float32)),
+        teacher_input=lambda s, a: torch.cat([s, torch.zeros(len(s), 1), a], 1), iteration=1,
+        expert_obs=expert_obs, expert_actions=torch.zeros(40, act_dim), absorbing_pair=torch.zeros(1, 4),
+        num_expert_terminations=0, device="cpu", writer=writer, teacher_loss=recording_loss, teacher=None,
+        state_dim=obs_dim + 1, teacher_fits_conditional=False, stop=None, teacher_optimizer=optimizer,
+        global_step=0, estimate_dist_chunked=lambda teacher, x, args: (torch.zeros(len(x)), torch.zeros(len(x))),
+        teacher_autocast=lambda args, device: contextlib.nullcontext())
+    assert len(seen) == 15
+    for side, ids in ((0, set(range(40))), (1, set(range(100, 140)))):
+        passes = [sum((seen[5 * p + j][side] for j in range(5)), []) for p in range(3)]
+        assert all(sorted(order) == sorted(ids) for order in passes), "a pass misses or repeats pairs"
+        assert passes[0] != passes[1] != passes[2], "the passes repeat one order"

@@ -86,6 +86,35 @@ def test_wail_gradient_penalty_zero_for_1_lipschitz_critic_positive_otherwise():
     assert stats["gradient_penalty"] == pytest.approx(4.0, abs=1e-4)
 
 
+def test_wail_gradient_penalty_is_taken_between_the_expert_and_the_agent_pairs():
+    """At x̂ = u·x_expert + (1 − u)·x_agent, u ~ U(0, 1): with f(x) = x₁²/2 (‖∇f‖ = |x₁|), experts at x₁ = 1 (where
+    ‖∇f‖ = 1) and agents at x₁ = −3, x̂₁ = 4u − 3 is uniform on [−3, 1] and E(|x̂₁| − 1)² = ¼ ∫(|y| − 1)² dy = 5/6
+    (0 if the penalty were taken at the expert pairs alone, 4 at the agents')."""
+    torch.manual_seed(4)
+    n = 40_000
+    x_e = torch.cat([torch.ones(n, 1), torch.randn(n, 2)], 1)
+    x_a = torch.cat([-3 * torch.ones(n, 1), torch.randn(n, 2)], 1)
+    assert gp.gradient_penalty(lambda x: 0.5 * x[:, 0] ** 2, x_e, x_a).item() == pytest.approx(5 / 6, rel=0.02)
+
+
+def test_vail_loss_adds_beta_times_the_codes_kl_above_its_target():
+    """VAIL's loss = BCE + β·(E KL(N(μ, σ²) ‖ N(0, I)) − I_c), the KL over both sets' pairs: with the same ε (the
+    RNG reset), the loss at β = 0.7 less the loss at β = 0 is 0.7·(KL − I_c), the KL written out here."""
+    torch.manual_seed(5)
+    args = gp.Args(variant="vail", disc_hidden_size=16, vail_info_constraint=0.3)
+    disc, agent = gp.Discriminator(OBS, ACT, args), policy()
+    expert, agent_pairs = fixed_batches(64)
+    losses = {}
+    for beta in (0.0, 0.7):
+        torch.manual_seed(6)
+        losses[beta] = gp.discriminator_loss(disc, agent, expert, agent_pairs, args, vail_beta=beta)[0].item()
+    with torch.no_grad():
+        code = disc.encoder(torch.cat([torch.cat([expert[0], agent_pairs[0]]), torch.cat([expert[1], agent_pairs[1]])], 1))
+        mu, log_var = code[:, :args.vail_z_dim], code[:, args.vail_z_dim:]
+        kl = (0.5 * (mu ** 2 + log_var.exp() - 1 - log_var)).sum(1).mean().item()
+    assert losses[0.7] - losses[0.0] == pytest.approx(0.7 * (kl - 0.3), rel=1e-4, abs=1e-6)
+
+
 def test_wail_center_pays_the_critic_less_its_midpoint_whatever_its_level():
     """--wail-center: the reward f − ½(mean f_expert + mean f_agent) puts the midpoint of the two means at 0, and a
     constant added to the critic (which its loss cannot see) changes nothing; without it the constant passes."""
@@ -112,6 +141,25 @@ def test_vail_coefficient_rises_when_kl_exceeds_target():
     assert gp.vail_beta_update(1.0, kl=2.0, args=args) == pytest.approx(1.15)
     assert gp.vail_beta_update(1.0, kl=0.1, args=args) == pytest.approx(0.96)
     assert gp.vail_beta_update(0.0, kl=0.1, args=args) == 0.0  # the dual variable stays ≥ 0
+
+
+def test_vail_trains_on_a_sampled_code_and_rewards_its_mean():
+    """VAIL's bottleneck (Peng et al., 2019): the training loss sees the code z = μ + σ·ε, reparameterised, so the
+    BCE term alone (β = 0) moves the encoder's log σ² outputs; the reward reads the head at z = μ, deterministic."""
+    torch.manual_seed(3)
+    args = gp.Args(variant="vail", disc_hidden_size=16)
+    disc, agent = gp.Discriminator(OBS, ACT, args), policy()
+    expert, agent_pairs = fixed_batches(64)
+    first = gp.discriminator_loss(disc, agent, expert, agent_pairs, args, vail_beta=0.0)[0]
+    second = gp.discriminator_loss(disc, agent, expert, agent_pairs, args, vail_beta=0.0)[0]
+    assert first.item() != second.item()  # a fresh ε each call
+    first.backward()
+    log_var_rows = disc.encoder[-1].weight.grad[args.vail_z_dim:]
+    assert log_var_rows.abs().max() > 1e-6
+    s, a = expert[0], expert[1]
+    with torch.no_grad():
+        mu = disc.encoder(torch.cat([s, a], 1))[:, :args.vail_z_dim]
+        assert torch.allclose(gp.reward_logit(disc, agent, s, a, None, None, args), disc.head(mu).squeeze(1))
 
 
 @pytest.mark.parametrize("variant", [["gail"], ["vail"], ["wail"], ["wail", "--no-wail-center"], ["airl"]],

@@ -6,8 +6,6 @@ statistics: a changed clip, sign, coefficient or episode cut fails it. The secti
 every script (test_shared_sections), so ppo.py's copy stands for all."""
 
 import math
-import os
-import textwrap
 import types
 
 import numpy as np
@@ -15,28 +13,11 @@ import pytest
 import torch
 
 import ppo
-from conftest import ROOT
-
-
-def section_code(first, last):
-    """ppo.py's lines from section `first` to the end of section `last` (markers dropped), dedented as one block."""
-    lines, inside = [], False
-    for line in open(os.path.join(ROOT, "ppo.py")):
-        if line.strip() == f"# >>> shared: {first}":
-            inside = True
-        if inside and "# >>> shared:" not in line and "# <<< shared:" not in line:
-            lines.append(line)
-        if line.strip() == f"# <<< shared: {last}":
-            break
-    assert inside and lines, f"no section {first} in ppo.py"
-    return textwrap.dedent("".join(lines))
+from conftest import run_script_sections
 
 
 def run_sections(first, last, **names):
-    namespace = dict(vars(ppo))  # the script's imports and functions, as the loop sees them
-    namespace.update(names)
-    exec(compile(section_code(first, last), f"ppo.py:{first}..{last}", "exec"), namespace)
-    return namespace
+    return run_script_sections("ppo.py", ppo, first, last, **names)
 
 
 def test_gae_sums_discounted_td_errors_within_each_episode():
@@ -164,3 +145,54 @@ def test_the_observation_normaliser_pools_every_batch_and_clips_at_ten_std():
     std = np.sqrt(expected_var + 1e-8)
     x = np.stack([expected_mean + 3 * std, expected_mean - 25 * std])
     assert np.allclose(rms(x).numpy(), [[3.0, 3.0], [-10.0, -10.0]], atol=1e-5)
+
+
+def test_a_time_limit_bootstraps_from_the_episodes_own_last_observation():
+    """The `rollout-env` section as written, on a stub vector env with SAME_STEP autoreset: env 1's episode is cut
+    by its time limit, env 2's terminates. The observation returned with them is already the next episode's; the
+    cut one is bootstrapped with γ·V of its true last observation (info['final_obs']), the terminated one not."""
+    gamma, reset_obs = 0.9, np.array([[1.0, 1.0], [50.0, 50.0], [60.0, 60.0]])
+    final_obs = np.empty(3, dtype=object)
+    final_obs[1], final_obs[2] = np.array([7.0, 3.0]), np.array([9.0, 9.0])
+    infos = {"final_obs": final_obs, "_final_obs": np.array([False, True, True]),
+             "final_info": {"episode": {"r": np.array([0.0, 5.0, 6.0]), "l": np.array([0, 10, 4])},
+                            "_episode": np.array([False, True, True])}}
+    envs = types.SimpleNamespace(step=lambda action: (reset_obs, np.ones(3), np.array([False, False, True]),
+                                                      np.array([False, True, False]), infos))
+    value = lambda x: torch.as_tensor(x, dtype=torch.float32).sum(1, keepdim=True)  # noqa: E731  V(s) = Σ s
+    agent = types.SimpleNamespace(normalize=lambda x: x, get_value=value)
+    ns = run_sections("rollout-env", "rollout-env", envs=envs, env_action=np.zeros((3, 1)), step=0,
+                      rewards=torch.zeros(1, 3), ends=torch.zeros(1, 3), truncation_bootstrap=torch.zeros(1, 3),
+                      agent=agent, args=types.SimpleNamespace(timeout_terminal=False, gamma=gamma),
+                      writer=types.SimpleNamespace(add_scalar=lambda *a: None), global_step=0, recent_returns=[])
+    assert ns["truncation_bootstrap"][0].tolist() == pytest.approx([0.0, gamma * 10.0, 0.0])
+    assert ns["ends"][0].tolist() == [0.0, 1.0, 1.0] and ns["recent_returns"] == [5.0, 6.0]
+    assert ns["next_obs_raw"] is reset_obs  # the policy acts next on the new episodes' first observations
+
+
+def test_weights_that_turn_non_finite_on_a_finite_loss_stop_the_run_before_they_act():
+    """The update's guard (`ppo-step`): a step that leaves a weight inf, though the loss was finite, stops the run
+    (with the last good checkpoint) before the weights act or are checkpointed."""
+    torch.manual_seed(0)
+    agent = ppo.Agent(3, 2, 8, norm_obs=False)
+    N = 16
+
+    class Diverging(torch.optim.SGD):
+        def step(self, closure=None):
+            with torch.no_grad():
+                agent.actor_logstd.fill_(float("inf"))
+
+    args = types.SimpleNamespace(batch_size=N, minibatch_size=N, update_epochs=1, clip_coef=0.2, norm_adv=True,
+                                 clip_vloss=False, ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, target_kl=None)
+    stops = []
+
+    def stop(message):
+        stops.append(message)
+        raise SystemExit(message)
+
+    with pytest.raises(SystemExit, match="the student's weights diverged"):
+        run_sections("ppo-update", "ppo-step", args=args, agent=agent, b_obs=torch.randn(N, 3),
+                     b_actions=torch.randn(N, 2), b_logprobs=torch.zeros(N), b_advantages=torch.randn(N),
+                     b_values=torch.zeros(N), b_returns=torch.zeros(N), global_step=7, stop=stop,
+                     optimizer=Diverging(agent.parameters(), lr=0.0))
+    assert stops == ["error: the student's weights diverged (inf or NaN) at step 7"]

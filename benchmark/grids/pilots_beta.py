@@ -13,6 +13,9 @@ TASKS = {  # as in faopd6
     "faopd_envs:HandRotate-v0": {"steps": 299_008, "flags": "--eval-episodes 50"},
     "Walker2d-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
     "Hopper-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
+    # Ant-goal (2026-12-22): GAIL's seed 1 walks 3.0 m there where FA-OPD's stays at 0.6 m; is it the AD term?
+    # (only fa-opd-beta0: `--only 'AntGoal.*beta0'`)
+    "faopd_envs:AntGoal-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
 }
 ALGORITHMS = {
     "fa-opd-beta0": "faopd_ppo.py --beta 0",
