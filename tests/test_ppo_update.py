@@ -196,3 +196,28 @@ def test_weights_that_turn_non_finite_on_a_finite_loss_stop_the_run_before_they_
                      b_values=torch.zeros(N), b_returns=torch.zeros(N), global_step=7, stop=stop,
                      optimizer=Diverging(agent.parameters(), lr=0.0))
     assert stops == ["error: the student's weights diverged (inf or NaN) at step 7"]
+
+
+def test_the_step_clips_the_gradient_norm_and_target_kl_ends_the_epochs():
+    """One SGD step (lr 1) moves the weights by exactly max_grad_norm when the gradient is longer than that; with
+    --target-kl below the first minibatch's approx_kl the update stops after its first epoch (of 3)."""
+    N = 32
+    gen = torch.Generator().manual_seed(2)
+    batch = dict(b_obs=torch.randn(N, 3, generator=gen), b_actions=torch.randn(N, 2, generator=gen),
+                 b_logprobs=torch.randn(N, generator=gen), b_advantages=torch.randn(N, generator=gen),
+                 b_values=torch.zeros(N), b_returns=100 * torch.ones(N))  # far off: a long value gradient
+    for target_kl, epochs in ((None, 3), (1e-9, 1)):
+        torch.manual_seed(0)
+        agent = ppo.Agent(3, 2, 16, norm_obs=False)
+        before = torch.cat([p.detach().flatten().clone() for p in agent.parameters()])
+        args = types.SimpleNamespace(batch_size=N, minibatch_size=N, update_epochs=3, clip_coef=0.2, norm_adv=True,
+                                     clip_vloss=False, ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5,
+                                     target_kl=target_kl)
+        ns = run_sections("ppo-update", "ppo-step", args=args, agent=agent, global_step=0, stop=None,
+                          optimizer=torch.optim.SGD(agent.parameters(), lr=1.0), **batch)
+        moved = torch.cat([p.detach().flatten() for p in agent.parameters()]) - before
+        assert len(ns["clipfracs"]) == epochs
+        if epochs == 1:
+            assert moved.norm().item() == pytest.approx(0.5, rel=1e-3)
+        else:  # three steps of length 0.5 each
+            assert 0.5 < moved.norm().item() <= 1.5 + 1e-4
