@@ -2,9 +2,9 @@
 demonstration files."""
 
 import os
-import textwrap
 import subprocess
 import sys
+import textwrap
 
 import numpy as np
 import pytest

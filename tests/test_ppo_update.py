@@ -1,9 +1,9 @@
-"""PPO's reward scaling, advantage estimate and update, the shared sections every PPO script runs
-(`reward-scaling`, `gae`, `ppo-update`, `ppo-step`), executed as written on batches set by hand, against the
-discounted return's running std, GAE, the clipped surrogate, the value loss and the Gaussian's entropy computed
-here from their definitions (Schulman et al. 2016, 2017), and the observation normaliser against pooled
-statistics: a changed clip, sign, coefficient or episode cut fails it. The sections are word-for-word the same in
-every script (test_shared_sections), so ppo.py's copy stands for all."""
+"""PPO's bootstrap at time limits, reward scaling, advantage estimate and update, the shared sections every PPO
+script runs (`rollout-env`, `reward-scaling`, `gae`, `ppo-update`, `ppo-step`), executed as written on batches set
+by hand, against the discounted return's running std, GAE, the clipped surrogate, the value loss and the
+Gaussian's entropy computed here from their definitions (Schulman et al. 2016, 2017), and the observation
+normaliser against pooled statistics: a changed clip, sign, coefficient or episode cut fails it. The sections are
+word-for-word the same in every script (test_shared_sections), so ppo.py's copy stands for all."""
 
 import math
 import types
