@@ -1,9 +1,10 @@
-"""Deliberate breakages of the scripts, each run against the tests that should see it: does the suite fail when
-the behaviour breaks? Each breakage replaces one line (as written, in every script that holds it, so the shared
-sections stay alike and only behaviour tests can catch it) in a temporary clone of this checkout, runs its tests
-with pytest -x in one process (so the first failure ends it), and reverts it.
+"""Deliberate breakages of the scripts (and of the tasks module and the benchmark runner and report), each run
+against the tests that should see it: does the suite fail when the behaviour breaks? Each breakage replaces one
+line (as written, in every file of SCRIPTS that holds it, so the shared sections stay alike and only behaviour
+tests can catch it) in a temporary clone of this checkout, runs its tests with pytest -x in one process (so the
+first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all, about an hour (a MISSED one runs all its tests)
+    python benchmark/breakages.py                 # all 90, about two hours (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
 
