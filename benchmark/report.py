@@ -289,7 +289,7 @@ def competition_ranks(means):
     return {name: 1 + sum(other > mean for other in means.values()) for name, mean in means.items()}
 
 
-def ranking_table(records, method="fa-opd", reps=2000, seed=0):
+def ranking_table(records, reps=2000, seed=0):
     """Per task, the paper's methods (those with a row in its table) ranked by their mean final score here and, among
     the same methods, in the paper; the best here with a 95 % bootstrap interval of its mean (its runs resampled),
     and which methods' means reach that interval's lower end. Then how often each is best or within it."""

@@ -369,4 +369,4 @@ def test_the_teacher_update_passes_over_the_pairs_reshuffled_after_each_pass():
     for side, ids in ((0, set(range(40))), (1, set(range(100, 140)))):
         passes = [sum((seen[5 * p + j][side] for j in range(5)), []) for p in range(3)]
         assert all(sorted(order) == sorted(ids) for order in passes), "a pass misses or repeats pairs"
-        assert passes[0] != passes[1] != passes[2], "the passes repeat one order"
+        assert len({tuple(order) for order in passes}) == 3, "the passes repeat an order"

@@ -20,6 +20,13 @@ def run_sections(first, last, **names):
     return run_script_sections("ppo.py", ppo, first, last, **names)
 
 
+def update_args(N, **overrides):
+    """The flags the `ppo-update`/`ppo-step` sections read, for one minibatch of all N transitions."""
+    base = dict(batch_size=N, minibatch_size=N, update_epochs=1, clip_coef=0.2, norm_adv=True, clip_vloss=False,
+                ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, target_kl=None)
+    return types.SimpleNamespace(**dict(base, **overrides))
+
+
 def test_gae_sums_discounted_td_errors_within_each_episode():
     T, E, gamma, lam = 7, 3, 0.9, 0.8
     gen = torch.Generator().manual_seed(0)
@@ -66,9 +73,7 @@ def test_the_update_minimises_the_clipped_surrogate_value_loss_and_entropy_bonus
     b_advantages = torch.randn(N, generator=gen)
     b_values = value + 0.5 * torch.randn(N, generator=gen)  # the rollout's V: the clip of V binds for some
     b_returns = value + torch.randn(N, generator=gen)
-    args = types.SimpleNamespace(batch_size=N, minibatch_size=N, update_epochs=1, clip_coef=clip, norm_adv=True,
-                                 clip_vloss=clip_vloss, ent_coef=ent_coef, vf_coef=vf_coef, max_grad_norm=0.5,
-                                 target_kl=None)
+    args = update_args(N, clip_coef=clip, clip_vloss=clip_vloss, ent_coef=ent_coef, vf_coef=vf_coef)
 
     def stop(message):
         raise AssertionError(message)
@@ -182,8 +187,7 @@ def test_weights_that_turn_non_finite_on_a_finite_loss_stop_the_run_before_they_
             with torch.no_grad():
                 agent.actor_logstd.fill_(float("inf"))
 
-    args = types.SimpleNamespace(batch_size=N, minibatch_size=N, update_epochs=1, clip_coef=0.2, norm_adv=True,
-                                 clip_vloss=False, ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5, target_kl=None)
+    args = update_args(N)
     stops = []
 
     def stop(message):
@@ -210,9 +214,7 @@ def test_the_step_clips_the_gradient_norm_and_target_kl_ends_the_epochs():
         torch.manual_seed(0)
         agent = ppo.Agent(3, 2, 16, norm_obs=False)
         before = torch.cat([p.detach().flatten().clone() for p in agent.parameters()])
-        args = types.SimpleNamespace(batch_size=N, minibatch_size=N, update_epochs=3, clip_coef=0.2, norm_adv=True,
-                                     clip_vloss=False, ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5,
-                                     target_kl=target_kl)
+        args = update_args(N, update_epochs=3, target_kl=target_kl)
         ns = run_sections("ppo-update", "ppo-step", args=args, agent=agent, global_step=0, stop=None,
                           optimizer=torch.optim.SGD(agent.parameters(), lr=1.0), **batch)
         moved = torch.cat([p.detach().flatten() for p in agent.parameters()]) - before
