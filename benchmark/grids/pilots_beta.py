@@ -16,13 +16,14 @@ TASKS = {  # as in faopd6
     # Ant-goal (2026-12-22): GAIL's seed 1 walks 3.0 m there where FA-OPD's stays at 0.6 m; is it the AD term?
     # (only fa-opd-beta0: `--only 'AntGoal.*beta0'`)
     "faopd_envs:AntGoal-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
-    # Maze2d's β = 0 runs are pilots_maze's; here only fa-opd-betalinear (2026-12-22)
+    # Maze2d's β = 0 runs are pilots_maze's; here (and on Fetch-pick) only fa-opd-betalinear (2026-12-22)
     "faopd_envs:Maze2d-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
+    "faopd_envs:FetchPick-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
 }
 ALGORITHMS = {
     "fa-opd-beta0": "faopd_ppo.py --beta 0",
-    # the defaults (AD at the teacher's joint samples) with β falling from 2 to 0; run on Ant-goal, Maze2d, Walker2d
-    # and Hopper (`--only 'betalinear__seed1'`, then seed 2): the AD to start the gait, the reward alone to finish
+    # the defaults (AD at the teacher's joint samples) with β falling from 2 to 0, on every task here
+    # (`--only 'betalinear'`): the AD to start the gait, the reward alone to finish (README "FA-OPD on the six tasks")
     "fa-opd-betalinear": "faopd_ppo.py --beta-schedule linear",
 }
 COMMON = "--eval-every 50000"
