@@ -4,7 +4,10 @@ other tasks? The reward alone (β = 0) and β falling linearly from 2 to 0 over 
 at the faopd6 budgets and evaluation, against faopd6's `fa-opd` runs of the same seeds (commands that differ only
 by the flag).
 
-    python benchmark/run.py pilots_beta --workers 2
+    python benchmark/run.py pilots_beta --workers 2 --only '^(?!faopd_envs:(Maze2d|FetchPick)-v0__fa-opd-beta0__)'
+
+(β = 0 on Maze2d is pilots_maze's, and Fetch-pick has only the β-linear runs: the report counts those two cells
+as not run.)
 """
 
 STUDY = "pilots_beta"
@@ -14,9 +17,8 @@ TASKS = {  # as in faopd6
     "Walker2d-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
     "Hopper-v5": {"steps": 999_424, "flags": "--eval-episodes 10"},
     # Ant-goal (2026-12-22): GAIL's seed 1 walks 3.0 m there where FA-OPD's stays at 0.6 m; is it the AD term?
-    # (only fa-opd-beta0: `--only 'AntGoal.*beta0'`)
     "faopd_envs:AntGoal-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
-    # Maze2d's β = 0 runs are pilots_maze's; here (and on Fetch-pick) only fa-opd-betalinear (2026-12-22)
+    # Maze2d and Fetch-pick: fa-opd-betalinear only (2026-12-22; see the command above)
     "faopd_envs:Maze2d-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
     "faopd_envs:FetchPick-v0": {"steps": 499_712, "flags": "--eval-episodes 50"},
 }
