@@ -712,10 +712,16 @@ def conditional_flow_matching_error(teacher, x1, state_dim, noise_scale, reducti
     return err.sum(1) if reduction == "sum" else err.mean(1)
 
 
+def teacher_uses_bfloat16(args, device):
+    """--teacher-dtype resolved on `device`: `auto` is bfloat16 only where the hardware has it (AVX512-BF16/AMX, a
+    CUDA GPU), so the same command computes in float32 elsewhere: logged as teacher/bfloat16."""
+    bf16_fast = torch.cuda.is_bf16_supported() if device.type == "cuda" else torch.cpu._is_avx512_bf16_supported()
+    return args.teacher_dtype == "bfloat16" or (args.teacher_dtype == "auto" and bf16_fast)
+
+
 def teacher_autocast(args, device):
     """Autocast context for the teacher's passes on `device` (see --teacher-dtype)."""
-    bf16_fast = torch.cuda.is_bf16_supported() if device.type == "cuda" else torch.cpu._is_avx512_bf16_supported()
-    use_bf16 = args.teacher_dtype == "bfloat16" or (args.teacher_dtype == "auto" and bf16_fast)
+    use_bf16 = teacher_uses_bfloat16(args, device)
     return torch.autocast(device.type, dtype=torch.bfloat16) if use_bf16 else contextlib.nullcontext()
 
 
@@ -973,8 +979,10 @@ if __name__ == "__main__":
     absorbing_pair = torch.zeros(1, x_dim)
     absorbing_pair[0, obs_dim:state_dim] = 1.0
     num_expert_terminations = int(np.sum(demo.get("terminations", 0))) if args.absorbing else 0
+    teacher_bfloat16 = teacher_uses_bfloat16(args, device)  # --teacher-dtype auto: this machine's choice
     print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')}; "
-          f"{num_expert_terminations} end by termination)")
+          f"{num_expert_terminations} end by termination); the teacher computes in "
+          f"{'bfloat16' if teacher_bfloat16 else 'float32'}")
 
     def teacher_input(states_norm, acts):
         """x = (s_norm, [absorbing flag 0], a), the teacher's joint vector of ordinary pairs."""
@@ -1098,6 +1106,10 @@ if __name__ == "__main__":
         agent.load_state_dict(resume_state["agent"])
         optimizer.load_state_dict(resume_state["optimizer"])
         teacher.load_state_dict(resume_state["teacher"])
+        if resume_state.get("teacher_bfloat16", teacher_bfloat16) != teacher_bfloat16:  # --teacher-dtype auto
+            print(f"note: the teacher computed in {'float32' if teacher_bfloat16 else 'bfloat16'} before the "
+                  f"checkpoint and in {'bfloat16' if teacher_bfloat16 else 'float32'} from here on (another CPU); "
+                  "the run mixes the two")
         teacher_optimizer.load_state_dict(resume_state["teacher_optimizer"])
         return_rms.load_state_dict(resume_state["return_rms"])
         global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1
@@ -1106,7 +1118,7 @@ if __name__ == "__main__":
     def extra_checkpoint_state():
         return {"teacher": teacher.state_dict(), "teacher_optimizer": teacher_optimizer.state_dict(),
                 "return_rms": return_rms.state_dict(), "best_eval_score": best_eval_score, "sps": sps,
-                "demo_sha256": demo_meta["sha256"]}
+                "demo_sha256": demo_meta["sha256"], "teacher_bfloat16": teacher_bfloat16}
 
     # >>> shared: checkpointing
     def save_checkpoint(iteration, finished=False):
@@ -1357,6 +1369,7 @@ if __name__ == "__main__":
         if args.beta > 0 and args.ad_states == "teacher" and args.ad_teacher_draw == "rollout":
             ad_pool = draw_teacher_joint(args.ad_teacher_pool or args.ad_teacher_samples * args.num_minibatches)
         writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
+        writer.add_scalar("teacher/bfloat16", float(teacher_bfloat16), global_step)
 
         # >>> shared: gae
         with torch.no_grad():

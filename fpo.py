@@ -607,10 +607,16 @@ def conditional_flow_matching_error(teacher, x1, state_dim, noise_scale, reducti
     return err.sum(1) if reduction == "sum" else err.mean(1)
 
 
+def teacher_uses_bfloat16(args, device):
+    """--teacher-dtype resolved on `device`: `auto` is bfloat16 only where the hardware has it (AVX512-BF16/AMX, a
+    CUDA GPU), so the same command computes in float32 elsewhere: logged as teacher/bfloat16."""
+    bf16_fast = torch.cuda.is_bf16_supported() if device.type == "cuda" else torch.cpu._is_avx512_bf16_supported()
+    return args.teacher_dtype == "bfloat16" or (args.teacher_dtype == "auto" and bf16_fast)
+
+
 def teacher_autocast(args, device):
     """Autocast context for the teacher's passes on `device` (see --teacher-dtype)."""
-    bf16_fast = torch.cuda.is_bf16_supported() if device.type == "cuda" else torch.cpu._is_avx512_bf16_supported()
-    use_bf16 = args.teacher_dtype == "bfloat16" or (args.teacher_dtype == "auto" and bf16_fast)
+    use_bf16 = teacher_uses_bfloat16(args, device)
     return torch.autocast(device.type, dtype=torch.bfloat16) if use_bf16 else contextlib.nullcontext()
 
 
@@ -909,8 +915,10 @@ if __name__ == "__main__":
         absorbing_pair = torch.zeros(1, x_dim)
         absorbing_pair[0, obs_dim:state_dim] = 1.0
         num_expert_terminations = int(np.sum(demo.get("terminations", 0))) if args.absorbing else 0
+        teacher_bfloat16 = teacher_uses_bfloat16(args, device)  # --teacher-dtype auto: this machine's choice
         print(f"{len(expert_obs)} expert pairs from {demo_path} (expert return {demo_meta.get('mean_return', '?')}; "
-              f"{num_expert_terminations} end by termination)")
+              f"{num_expert_terminations} end by termination); the teacher computes in "
+              f"{'bfloat16' if teacher_bfloat16 else 'float32'}")
 
         def teacher_input(states_norm, acts):
             """x = (s_norm, [absorbing flag 0], a), the teacher's joint vector of ordinary pairs."""
@@ -1033,13 +1041,18 @@ if __name__ == "__main__":
         return_rms.load_state_dict(resume_state["return_rms"])
         if args.reward == "fa-opd":
             teacher.load_state_dict(resume_state["teacher"])
+            if resume_state.get("teacher_bfloat16", teacher_bfloat16) != teacher_bfloat16:  # --teacher-dtype auto
+                print(f"note: the teacher computed in {'float32' if teacher_bfloat16 else 'bfloat16'} before the "
+                      f"checkpoint and in {'bfloat16' if teacher_bfloat16 else 'float32'} from here on (another CPU); "
+                      "the run mixes the two")
             teacher_optimizer.load_state_dict(resume_state["teacher_optimizer"])
         global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1
         print(f"resumed {run_name} at step {global_step}")
 
     def extra_checkpoint_state():
         teacher_state = {"teacher": teacher.state_dict(), "teacher_optimizer": teacher_optimizer.state_dict(),
-                         "demo_sha256": demo_meta["sha256"]} if args.reward == "fa-opd" else {}
+                         "demo_sha256": demo_meta["sha256"], "teacher_bfloat16": teacher_bfloat16} \
+            if args.reward == "fa-opd" else {}
         return {"return_rms": return_rms.state_dict(), "best_eval_score": best_eval_score, "sps": sps, **teacher_state}
 
     # >>> shared: checkpointing
@@ -1209,6 +1222,7 @@ if __name__ == "__main__":
                 rewards += terms * args.gamma * absorbing_reward / (1 - args.gamma)
             # <<< shared: learned-reward
             writer.add_scalar("teacher/seconds_per_iteration", time.time() - teacher_start, global_step)
+            writer.add_scalar("teacher/bfloat16", float(teacher_bfloat16), global_step)
         # >>> shared: reward-scaling
         if args.reward_norm:
             for step in range(args.num_steps):

@@ -37,6 +37,7 @@ COLUMNS = {  # header: tensorboard tag
     "action clipped": "charts/action_clip_fraction",  # the flow heads: components outside the action bounds
     "ratio bounded": "losses/logratio_bounded_fraction",  # FM-PPO: transitions past the log-ratio's bound
     "teacher s/it": "teacher/seconds_per_iteration",
+    "teacher bf16": "teacher/bfloat16",  # 1: the teacher computed in bfloat16 (--teacher-dtype auto: the CPU decides)
     "SPS": "charts/SPS",
 }
 

@@ -226,12 +226,27 @@ def test_resume_follows_a_moved_demo_file_and_refuses_a_flag_newer_than_the_run(
     proc = run_script("faopd_ppo.py", "--resume", checkpoint, "--total-timesteps", "256",
                       "--demo-path", tmp_path / "moved" / "demo.npz", cwd=tmp_path)
     assert proc.returncode == 0 and "resumed" in proc.stdout, proc.stderr
+    # --teacher-dtype auto resolves per machine: said at the start, logged, kept in the checkpoint, and a resume on
+    # a CPU that resolves it otherwise (here: the checkpoint's flag flipped) says that the run mixes the two
+    machine_bf16 = torch.cpu._is_avx512_bf16_supported()
+    assert f"the teacher computes in {'bfloat16' if machine_bf16 else 'float32'}" in proc.stdout, proc.stdout
+    assert set(scalar_series(run_dir, "teacher/bfloat16")) == {float(machine_bf16)}
+    state = torch.load(checkpoint, weights_only=False)
+    assert state["teacher_bfloat16"] == machine_bf16
+    state.pop("sha256")
+    state["teacher_bfloat16"] = not machine_bf16
+    state["sha256"] = state_digest(state).hexdigest()
+    torch.save(state, checkpoint)
+    proc = run_script("faopd_ppo.py", "--resume", checkpoint, "--total-timesteps", "384", cwd=tmp_path)
+    assert proc.returncode == 0 and "note: the teacher computed in " + (
+        "float32 before the checkpoint and in bfloat16" if machine_bf16 else
+        "bfloat16 before the checkpoint and in float32") in proc.stdout, proc.stdout
     state = torch.load(checkpoint, weights_only=False)
     state.pop("sha256")
     del state["args"]["ad_weighting"]  # as a checkpoint written before --ad-weighting existed
     state["sha256"] = state_digest(state).hexdigest()
     torch.save(state, checkpoint)
-    proc = run_script("faopd_ppo.py", "--resume", checkpoint, "--total-timesteps", "384",
+    proc = run_script("faopd_ppo.py", "--resume", checkpoint, "--total-timesteps", "512",
                       "--ad-weighting", "discriminator", cwd=tmp_path)
     assert proc.returncode != 0 and last_line(proc.stderr).startswith(
         f"error: --resume {checkpoint!r} predates --ad-weighting; resume without it"), proc.stderr
