@@ -1,10 +1,14 @@
 """Shared helpers: run a top-level script in a subprocess or its shared sections in this process, and make small
 demonstration files."""
 
+import json
 import os
+import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -55,14 +59,74 @@ def run_script_sections(script, module, first, last, **names):
     return namespace
 
 
-def run_script(script, *args, cwd, timeout=300, background=False):
+def run_script(script, *args, cwd, timeout=300, background=False, fresh=False):
     """Run `python <script> args...` from `cwd` (so runs/ lands there); return the CompletedProcess, or with
-    `background` the running Popen (stdout and stderr piped)."""
+    `background` a running process with Popen's poll/wait/send_signal/communicate. The process is forked from
+    tests/zygote.py's interpreter, whose imports are done (≈ 3 s of CPU saved per run); `fresh` (or the environment
+    variable TESTS_FRESH_PROCESSES=1, for the whole suite): a new interpreter, as a user starts it."""
     env = dict(os.environ, PYTHONUNBUFFERED="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     command = [sys.executable, os.path.join(ROOT, script), *map(str, args)]
+    if fresh or os.environ.get("TESTS_FRESH_PROCESSES") == "1" or env["MUJOCO_GL"] != "egl":  # zygote's: egl
+        if background:
+            return subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    proc = ForkedRun(command, str(cwd), env)
     if background:
-        return subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+        return proc
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise
+    return subprocess.CompletedProcess(command, proc.returncode, stdout, stderr)
+
+
+class ForkedRun:
+    """A script's process forked by the zygote, with Popen's interface (its exit status comes from the zygote)."""
+
+    zygote, folder, count = None, None, 0
+
+    def __init__(self, command, cwd, env):
+        cls = ForkedRun
+        if cls.zygote is None or cls.zygote.poll() is not None:
+            cls.folder = tempfile.mkdtemp(prefix="zygote-")
+            cls.zygote = subprocess.Popen([sys.executable, os.path.join(ROOT, "tests", "zygote.py")], text=True,
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        cls.count += 1
+        base = os.path.join(cls.folder, str(cls.count))
+        self.args, self.returncode = command, None
+        self.files = {"stdout": base + ".out", "stderr": base + ".err", "status": base + ".status"}
+        cls.zygote.stdin.write(json.dumps({"argv": command[1:], "cwd": cwd, "env": env, **self.files}) + "\n")
+        cls.zygote.stdin.flush()
+        self.pid = int(cls.zygote.stdout.readline())
+
+    def poll(self):
+        if self.returncode is None and os.path.exists(self.files["status"]):
+            self.returncode = int(open(self.files["status"]).read())
+        return self.returncode
+
+    def wait(self, timeout=None):
+        deadline = None if timeout is None else time.time() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.time() > deadline:
+                raise subprocess.TimeoutExpired(self.args, timeout)
+            time.sleep(0.005)
+        return self.returncode
+
+    def send_signal(self, signum):
+        if self.poll() is None:
+            os.kill(self.pid, signum)
+
+    def kill(self):
+        self.send_signal(signal.SIGKILL)
+
+    def terminate(self):
+        self.send_signal(signal.SIGTERM)
+
+    def communicate(self, timeout=None):
+        self.wait(timeout)
+        return tuple(open(self.files[name], encoding="utf-8", errors="replace").read() for name in ("stdout", "stderr"))
 
 
 def write_random_demos(path, env_id, num_episodes=2, seed=0, max_steps=200):

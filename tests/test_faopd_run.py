@@ -16,7 +16,8 @@ FAST_STUDENT = ["--num-samples", "8", "--ad-states", "student", "--fm-num-steps"
 
 def test_hopper_end_to_end_writes_logs_model_and_reloads(tmp_path, hopper_demo):
     proc = run_script("faopd_ppo.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER,
-                      "--total-timesteps", "512", "--eval-every", "256", "--save-model", cwd=tmp_path)
+                      "--total-timesteps", "512", "--eval-every", "256", "--save-model", cwd=tmp_path,
+                      fresh=True)  # a new interpreter, as a user starts it (the other tests fork tests/zygote.py)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines()[1].startswith("step 128 of 512, SPS ") and "min left" in proc.stdout  # progress
     (run_dir,) = run_dirs(tmp_path)
