@@ -721,8 +721,8 @@ def teacher_uses_bfloat16(args, device):
 
 def teacher_autocast(args, device):
     """Autocast context for the teacher's passes on `device` (see --teacher-dtype)."""
-    use_bf16 = teacher_uses_bfloat16(args, device)
-    return torch.autocast(device.type, dtype=torch.bfloat16) if use_bf16 else contextlib.nullcontext()
+    return (torch.autocast(device.type, dtype=torch.bfloat16) if teacher_uses_bfloat16(args, device)
+            else contextlib.nullcontext())
 
 
 @torch.no_grad()

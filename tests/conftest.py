@@ -1,8 +1,10 @@
 """Shared helpers: run a top-level script in a subprocess or its shared sections in this process, and make small
 demonstration files."""
 
+import atexit
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -91,12 +93,16 @@ class ForkedRun:
         cls = ForkedRun
         if cls.zygote is None or cls.zygote.poll() is not None:
             cls.folder = tempfile.mkdtemp(prefix="zygote-")
+            atexit.register(shutil.rmtree, cls.folder, True)
+            zygote_env = {k: v for k, v in env.items() if k != "PYTHONPATH"}  # each child adds its request's
             cls.zygote = subprocess.Popen([sys.executable, os.path.join(ROOT, "tests", "zygote.py")], text=True,
-                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=zygote_env)
         cls.count += 1
         base = os.path.join(cls.folder, str(cls.count))
         self.args, self.returncode = command, None
         self.files = {"stdout": base + ".out", "stderr": base + ".err", "status": base + ".status"}
+        for name in ("stdout", "stderr"):  # there from the start, as a pipe is
+            open(self.files[name], "w").close()
         cls.zygote.stdin.write(json.dumps({"argv": command[1:], "cwd": cwd, "env": env, **self.files}) + "\n")
         cls.zygote.stdin.flush()
         self.pid = int(cls.zygote.stdout.readline())

@@ -38,3 +38,21 @@ def test_a_killed_forked_run_reports_the_signal(tmp_path):
     assert proc.poll() is None
     proc.send_signal(signal.SIGKILL)
     assert proc.wait(timeout=30) == -signal.SIGKILL
+
+
+def test_pythonpath_is_each_runs_own(tmp_path, monkeypatch):
+    """A module on one run's PYTHONPATH is importable there and not in a later run without it, even when the
+    zygote itself was started under that PYTHONPATH."""
+    from conftest import ForkedRun
+
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "helper_module.py").write_text("")
+    script = tmp_path / "imports.py"
+    script.write_text("import helper_module\n")
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "lib"))
+    if ForkedRun.zygote is not None:  # the next run starts a zygote under this PYTHONPATH
+        ForkedRun.zygote.kill()
+        ForkedRun.zygote.wait()
+    assert run_script(str(script), cwd=tmp_path).returncode == 0
+    monkeypatch.delenv("PYTHONPATH")
+    assert run_script(str(script), cwd=tmp_path).returncode == 1

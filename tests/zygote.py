@@ -58,8 +58,9 @@ def run_child(request):
     os.environ.update(request["env"])
     script = request["argv"][0]
     sys.argv = list(request["argv"])
-    sys.path.remove(os.path.dirname(os.path.abspath(__file__)))  # tests/ is not on a script's path
-    sys.path[:0] = [os.path.dirname(script)] + [p for p in request["env"].get("PYTHONPATH", "").split(os.pathsep) if p]
+    tests_dir = os.path.dirname(os.path.abspath(__file__))  # on the zygote's path, not on a script's
+    sys.path[:] = [os.path.dirname(script)] + [p for p in request["env"].get("PYTHONPATH", "").split(os.pathsep) if p] \
+        + [p for p in sys.path if p != tests_dir]
     code = 0
     try:
         runpy.run_path(script, run_name="__main__")
