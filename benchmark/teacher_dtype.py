@@ -19,7 +19,6 @@ inputs and outputs of every matrix product to bfloat16, which is where the two d
 """
 
 import argparse
-import contextlib
 import glob
 import json
 import os
@@ -54,9 +53,18 @@ def student_pairs(agent, run_args, num_pairs, seed):
             torch.as_tensor(np.array(actions), dtype=torch.float32))
 
 
+def in_dtype(run_args, dtype):
+    """The run's flags with the teacher computing in `dtype` (float32 or bfloat16)."""
+    return fa.Args(**{**vars(run_args), "teacher_dtype": dtype})
+
+
+def rms(a, b):
+    return (a - b).pow(2).mean().sqrt().item()
+
+
 def logits(teacher, x, run_args, dtype, seed):
     """The reward's logit of every row of x, its Monte-Carlo draws from `seed`, the teacher in `dtype`."""
-    args = fa.Args(**{**vars(run_args), "teacher_dtype": dtype})
+    args = in_dtype(run_args, dtype)
     torch.manual_seed(seed)
     return fa.discriminator_logit(*fa.estimate_dist_chunked(teacher, x, args), args.temperature)
 
@@ -64,7 +72,7 @@ def logits(teacher, x, run_args, dtype, seed):
 def loss_gradient(teacher, x_expert, x_agent, run_args, state_dim, dtype, seed):
     """The gradient of the teacher's loss (BCE + flow matching, + the flow of a | s where the run fits it) on one
     minibatch, flattened, its draws from `seed`, the teacher in `dtype`."""
-    args = fa.Args(**{**vars(run_args), "teacher_dtype": dtype})
+    args = in_dtype(run_args, dtype)
     fits_conditional = args.beta > 0 and (args.ad_teacher_conditional_loss if args.ad_states == "teacher"
                                           else args.ad_sampler == "conditional")  # as faopd_ppo.py decides
     torch.manual_seed(seed)
@@ -118,12 +126,9 @@ def main(argv=None):
             redrawn = logits(teacher, x, run_args, "float32", args.seed + 1)
             bf16 = logits(teacher, x, run_args, "bfloat16", args.seed)
 
-            def reward(logit):
+            def reward(logit):  # as faopd_ppo.py pays it: the clip, then the offset
                 clipped = logit.clamp(-run_args.logit_clip, run_args.logit_clip) if run_args.logit_clip > 0 else logit
                 return clipped + run_args.reward_offset
-
-            def rms(a, b):
-                return (a - b).pow(2).mean().sqrt().item()
 
             binds = lambda logit: logit.abs() >= run_args.logit_clip  # noqa: E731
             reward_rows.append(
@@ -141,9 +146,8 @@ def main(argv=None):
                              f"{cosine(grads['float32', args.seed + 1]):.3f} | {cosine(grads['bfloat16', args.seed]):.4f} |")
         samples = {}
         for dtype in ("float32", "bfloat16"):
-            autocast = torch.autocast("cpu", dtype=torch.bfloat16) if dtype == "bfloat16" else contextlib.nullcontext()
             torch.manual_seed(args.seed)
-            with autocast:
+            with fa.teacher_autocast(in_dtype(run_args, dtype), torch.device("cpu")):
                 samples[dtype] = fa.generate(teacher, run_args.ad_teacher_steps, run_args.noise_scale,
                                              num_samples=args.joint_samples, x_dim=x_dim).float()
         a32, a16 = samples["float32"][:, obs_dim + flag_dim:], samples["bfloat16"][:, obs_dim + flag_dim:]
