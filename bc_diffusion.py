@@ -272,7 +272,10 @@ def load_for_evaluation(load_model, args):
                  "<exp-name>.cleanrl_model that --save-model writes)")
     probe = make_vector_env(args, 1, "eval")
     try:
-        saved_by = torch.load(path, weights_only=False, map_location="cpu").get("script", script)  # older: none
+        saved = torch.load(path, weights_only=False, map_location="cpu")
+        if "sha256" in saved:  # a checkpoint.pt: the weights with the optimisers, RNGs, ... (checksummed)
+            raise ValueError("it is a run's checkpoint, for --resume, not a model: pass a .cleanrl_model of its run")
+        saved_by = saved.get("script", script)  # older: none
         if saved_by != script:  # the PPO scripts' students have one shape: only the name tells them apart
             raise ValueError(f"{saved_by} trained it; evaluate it with `python {saved_by} --eval-checkpoint …`")
         agent = load_model(path, args)

@@ -411,7 +411,10 @@ def load_for_evaluation(load_model, args):
                  "<exp-name>.cleanrl_model that --save-model writes)")
     probe = make_vector_env(args, 1, "eval")
     try:
-        saved_by = torch.load(path, weights_only=False, map_location="cpu").get("script", script)  # older: none
+        saved = torch.load(path, weights_only=False, map_location="cpu")
+        if "sha256" in saved:  # a checkpoint.pt: the weights with the optimisers, RNGs, ... (checksummed)
+            raise ValueError("it is a run's checkpoint, for --resume, not a model: pass a .cleanrl_model of its run")
+        saved_by = saved.get("script", script)  # older: none
         if saved_by != script:  # the PPO scripts' students have one shape: only the name tells them apart
             raise ValueError(f"{saved_by} trained it; evaluate it with `python {saved_by} --eval-checkpoint …`")
         agent = load_model(path, args)
@@ -983,6 +986,9 @@ def check_args(args):
     check_batch(args)
     check_teacher_flags(args)
     check_flags(args, {"≥ 1": "fm_num_steps", "≥ 0": "beta"})
+    if args.reward == "fa-opd" and args.absorbing and args.gamma == 1:
+        sys.exit("error: --gamma 1 makes the absorbing state's return r_abs/(1 − γ) infinite; pass --gamma < 1 "
+                 "or --no-absorbing")
     if args.beta > 0 and args.reward != "fa-opd":
         sys.exit(f"error: --beta {args.beta} distils FA-OPD's teacher, which only --reward fa-opd trains; add it")
     check_unused(args, [(args.norm_obs, "--norm-obs", "norm_obs_until norm_init_from_demos"),
@@ -1247,6 +1253,14 @@ if __name__ == "__main__":
         except Exception as e:  # unreadable (not ours, or damaged): the next evaluation writes a good one
             best_eval_score = -np.inf
             print(f"note: {best_path} is unreadable ({type(e).__name__}); the next evaluation replaces it")
+
+    def keep_if_best(ev, best_score):
+        """best.cleanrl_model: the student of the best evaluation so far (periodic or final; success first, then
+        return), replaced only by a better one. Returns the best score."""
+        score = ev["return_mean"] + ev["success_rate"] * 1e6
+        if score > best_score:
+            save_model(best_path, agent, args, score=score, global_step=global_step)
+        return max(score, best_score)
     # <<< shared: ppo-start
     # >>> shared: start-or-resume
     if resume_state:  # the random streams go on where the checkpoint left them
@@ -1511,14 +1525,13 @@ if __name__ == "__main__":
             print(f"step {global_step}: eval return {ev['return_mean']:.1f} ± {ev['return_std']:.1f}, success "
                   f"{ev['success_rate']:.2f} (sampled: {ev['sampled_return_mean']:.1f}, "
                   f"{ev['sampled_success_rate']:.2f}), SPS {sps}", flush=True)
-            if ev["return_mean"] + ev["success_rate"] * 1e6 > best_eval_score:
-                best_eval_score = ev["return_mean"] + ev["success_rate"] * 1e6  # success first
-                save_model(best_path, agent, args, score=best_eval_score, global_step=global_step)
+            best_eval_score = keep_if_best(ev, best_eval_score)
             time_outside_training += time.time() - eval_start
         save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one
 
     ev = evaluate_and_log(lambda o: agent.act(o, args.eval_stochastic), global_step,
                           act_sampled=lambda o: agent.act(o, True))
+    best_eval_score = keep_if_best(ev, best_eval_score)  # (a run killed after this redoes it: not better, kept)
     if args.save_model:  # before final.json: a run killed in between redoes its last evaluation and the model
         model_path = os.path.join(run_dir, f"{args.exp_name}.cleanrl_model")
         save_model(model_path, agent, args)

@@ -4,7 +4,7 @@ line (as written, in every file of SCRIPTS that holds it, so the shared sections
 tests can catch it) in a temporary clone of this checkout, runs its tests with pytest -x in one process (so the
 first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all 90, about two hours (a MISSED one runs all its tests)
+    python benchmark/breakages.py                 # all 103, about two and a half hours (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
 
@@ -385,6 +385,59 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
      '        scale = 1000 / T\n',
      '        scale = 1.0\n',
      ['tests/test_bc.py']),
+    # round 4 (2026-12-23)
+    ('the final evaluation never kept as the best model',
+     '    best_eval_score = keep_if_best(ev, best_eval_score)  # (a run killed',
+     '    pass  # (a run killed',
+     ['tests/test_faults.py']),
+    ('the sampled evaluation takes the mean action',
+     'act_sampled=lambda o: agent.act(o, True))',
+     'act_sampled=lambda o: agent.act(o, False))',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py', 'tests/test_faults.py']),
+    ('an evaluation shifts the training random stream',
+     'with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift',
+     'with torch.no_grad():  # a sampling policy must not shift',
+     ['tests/test_bc.py', 'tests/test_behaviour.py', 'tests/test_faults.py']),
+    ('--eval-stochastic ignored',
+     'lambda o: agent.act(o, args.eval_stochastic)',
+     'lambda o: agent.act(o, False)',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py']),
+    ('AD --ad-reduction sum ignored',
+     'err = err.sum(1, keepdim=True) if args.ad_reduction == "sum" else err',
+     'err = err',
+     ['tests/test_faopd_run.py', 'tests/test_faopd_math.py']),
+    ('expert pairs skip the student\'s normaliser (teacher)',
+     'x_expert = torch.cat([teacher_input(agent.normalize(expert_obs), expert_actions),',
+     'x_expert = torch.cat([teacher_input(torch.as_tensor(expert_obs, dtype=torch.float32), expert_actions),',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py', 'tests/test_absorbing.py']),
+    ('the rollout never updates the observation normaliser',
+     '                agent.obs_rms.update(next_obs_raw)\n',
+     '                pass\n',
+     ['tests/test_faopd_run.py', 'tests/test_behaviour.py', 'tests/test_ppo_update.py']),
+    ('--norm-init-from-demos ignored',
+     '        agent.obs_rms.update(expert_obs)\n',
+     '        pass\n',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py']),
+    ('the absorbing reward read from the first pair',
+     'learned_reward, absorbing_reward = learned_reward[:-1], learned_reward[-1]',
+     'learned_reward, absorbing_reward = learned_reward[1:], learned_reward[0]',
+     ['tests/test_absorbing.py', 'tests/test_behaviour.py']),
+    ('GAIL/DRAIL BCE labels the expert 0',
+     'F.binary_cross_entropy_with_logits(logit_e, torch.ones_like(logit_e))',
+     'F.binary_cross_entropy_with_logits(logit_e, torch.zeros_like(logit_e))',
+     ['tests/test_gail.py', 'tests/test_drail.py']),
+    ('report IQM is the plain mean',
+     'return float(v[int(np.floor(0.25 * n)):int(np.ceil(0.75 * n))].mean()) if n else float("nan")',
+     'return float(v.mean()) if n else float("nan")',
+     ['tests/test_benchmark_runner.py']),
+    ('report P(improvement) counts ties as losses',
+     '+ 0.5 * (x_by_task[t][:, None] == y_by_task[t][None, :])',
+     '+ 0.0 * (x_by_task[t][:, None] == y_by_task[t][None, :])',
+     ['tests/test_benchmark_runner.py']),
+    ('collect --demo-closest-return ignored',
+     'kept = [min(kept, key=lambda e: abs(e["rewards"].sum() - args.demo_closest_return))]',
+     'kept = kept[:1]',
+     ['tests/test_collect_experts.py']),
 ]
 
 

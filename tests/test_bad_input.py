@@ -18,6 +18,7 @@ FAOPD_CASES = [
     (["--learning-rate", "nan"], "error: --learning-rate is nan; it must be in (0, 1]"),
     (["--learning-rate", "1e39"], "error: --learning-rate is 1e+39; it must be in (0, 1]"),
     (["--gamma", "1.5"], "error: --gamma is 1.5; it must be in (0, 1]"),
+    (["--gamma", "1"], "error: --gamma 1 makes the absorbing state's return r_abs/(1 − γ) infinite"),  # was a NaN
     (["--num-samples", "0"], "error: --num-samples is 0; it must be ≥ 1"),
     (["--disc-updates", "0"], "error: --disc-updates is 0; it must be ≥ 1"),  # an untrained teacher (was a NameError)
     (["--reward-offset", "inf"], "error: --reward-offset is inf; it must be finite"),  # was a NaN loss after the setup
@@ -69,7 +70,8 @@ OTHER_CASES = {
                     (["--gp-lambda", "5"], "error: --gp-lambda has no effect unless --variant wail"),
                     (["--variant", "wail", "--vail-z-dim", "3"], "error: --vail-z-dim has no effect unless --variant vail"),
                     (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1"),
-                    (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1")],
+                    (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1"),
+                    (["--gamma", "1"], "error: --gamma 1 makes the absorbing state's return r_abs/(1 − γ) infinite")],
     "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1"),
                      (["--beta-start", "0.001"], "error: --beta-start has no effect unless --beta-schedule linear"),
                      (["--time-embed-dim", "1"], "error: --time-embed-dim is 1; it must be even, ≥ 2"),  # no t at all
@@ -88,7 +90,9 @@ OTHER_CASES = {
                          "error: --num-diffusion-steps 1 with --beta-schedule linear ends at ᾱ_T = 0.90, not at noise")],
     "fpo.py": [(["--fpo-num-pairs", "0"], "error: --fpo-num-pairs is 0; it must be ≥ 1"),
                (["--demo-path", "/no/such.npz"], "error: --demo-path has no effect unless --reward fa-opd"),
-               (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0")],
+               (["--reward", "fa-opd", "--disc-lr", "0"], "error: --disc-lr is 0.0; it must be > 0"),
+               (["--reward", "fa-opd", "--gamma", "1"],
+                "error: --gamma 1 makes the absorbing state's return r_abs/(1 − γ) infinite")],
     "fm_ppo.py": [(["--beta", "1"], "error: --beta 1.0 distils FA-OPD's teacher, which only --reward fa-opd trains"),
                   (["--variant", "a2c", "--target-kl", "0.01"], "error: --target-kl has no effect unless --variant ppo"),
                   (["--policy-time-embed-dim", "1"],  # was a shape error after the run folder was made
@@ -227,6 +231,10 @@ def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refuse
         assert code != 0 and line.startswith(f"error: --eval-checkpoint {path!r} is not a model of {script} for "
                                              f"{env_id}"), (script, line)
     assert "ppo.py trained it; evaluate it with `python ppo.py --eval-checkpoint" in line
+    import torch
+    torch.save({"script": "ppo.py", "agent": {}, "sha256": "0" * 64}, tmp_path / "checkpoint.pt")  # a --resume file
+    code, line = outcome("ppo.py", str(tmp_path / "checkpoint.pt"))  # was "KeyError: 'obs_dim'"
+    assert code != 0 and "it is a run's checkpoint, for --resume, not a model" in line, line
     assert not (tmp_path / "runs").exists()
 
 

@@ -228,8 +228,13 @@ def test_a_checkpoint_that_is_not_this_runs_is_refused_in_one_line(tmp_path):
     assert "was made with --hidden-size 256, not 64" in refusal("--resume", checkpoint, "--hidden-size", "64")
     assert "was made with --beta 2.0, not 0.5" in refusal("--resume", checkpoint, "--beta", "0.5")
     assert "is not a file" in refusal("--resume", str(tmp_path / "missing.pt"))
-    missing_model = refusal("--resume", os.path.join(folder, "best.cleanrl_model"))  # not written: no evaluation
-    assert "is not a file; pass the checkpoint.pt" in missing_model, missing_model  # not "stopped before its first"
+    missing = refusal("--resume", os.path.join(folder, "faopd_ppo.cleanrl_model"))  # not written: no --save-model
+    assert "is not a file; pass the checkpoint.pt" in missing, missing  # not "stopped before its first"
+    # With no periodic evaluation the final one is the run's best: a model, which is not a checkpoint.
+    final = json.load(open(os.path.join(folder, "final.json")))
+    best = torch.load(os.path.join(folder, "best.cleanrl_model"), weights_only=False)
+    assert best["score"] == final["return_mean"] + 1e6 * final["success_rate"] and best["global_step"] == 128
+    assert "is not a checkpoint of this code" in refusal("--resume", os.path.join(folder, "best.cleanrl_model"))
     state = torch.load(checkpoint, weights_only=False)
     torch.save(dict(state, script="gail_ppo.py"), tmp_path / "other.pt")
     assert "is corrupted" in refusal("--resume", str(tmp_path / "other.pt"))  # edited: its checksum is stale
