@@ -1,7 +1,7 @@
 """What the scripts are for, checked from outside: the learned reward is what PPO optimises, the teacher scores
 the executed actions, a termination collects the absorbing reward for ever, a time-limit cut bootstraps, success is
-recorded, each evaluation episode counts to its own end, every GAIL variant is a different method, and bc_flow's
-K is the number of Euler steps it takes."""
+recorded, each evaluation episode counts to its own end, --eval-stochastic deploys the sampled actions, every GAIL
+variant is a different method, and bc_flow's K is the number of Euler steps it takes."""
 
 import csv
 import os
@@ -158,3 +158,20 @@ def test_each_evaluation_episode_counts_to_its_own_end(fake_env_demos):
     returns, successes, lengths = ppo.evaluate(lambda obs: np.zeros((len(obs), 1)), args, 6, seed=4)
     expected = [1 + (4 + i) % 3 for i in range(6)]  # env i is reset with seed + i
     assert returns.tolist() == expected and lengths.tolist() == expected and not successes.any()
+
+
+def test_eval_stochastic_deploys_the_sampled_actions(tmp_path):
+    """--eval-stochastic evaluates the sampling policy: on the same episodes' seeds and the same random stream as
+    the sampled column, so the two columns agree; without it the mean action's column is another policy's."""
+    rows = {}
+    for flag in ([], ["--eval-stochastic"]):
+        cwd = tmp_path / ("stochastic" if flag else "mean")
+        cwd.mkdir()
+        proc = run_script("ppo.py", *TINY, "--total-timesteps", "128", "--eval-every", "0", *flag, cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (folder,) = run_dirs(cwd)
+        (rows[bool(flag)],) = list(csv.DictReader(open(os.path.join(folder, "eval.csv"))))
+    assert rows[True]["return_mean"] == rows[True]["sampled_return_mean"]
+    assert rows[True]["length_mean"] == rows[True]["sampled_length_mean"]
+    assert rows[False]["return_mean"] != rows[False]["sampled_return_mean"]
+    assert rows[False]["sampled_return_mean"] == rows[True]["sampled_return_mean"]  # the same student, sampled
