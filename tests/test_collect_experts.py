@@ -67,6 +67,16 @@ def test_ppo_expert_writes_demonstrations(tmp_path):
     assert meta["expert_train_steps"] == best_step == 256 and meta["expert_path"] == best
     assert check_demo_file(str(tmp_path / "demos" / "Hopper-v5.npz"))["num_trajectories"] == 1  # --default-demo 1
     assert check_demo_file(str(tmp_path / "demos" / "Hopper-v5_2traj.npz"))["num_trajectories"] == 2
+    # --demo-closest-return keeps the trajectory whose return is nearest (here: the pool's farthest from its first)
+    pool = load(str(tmp_path / "demos" / "Hopper-v5_pool3.npz"))
+    returns = np.add.reduceat(pool["rewards"], np.flatnonzero(pool["episode_starts"]))
+    assert len(np.unique(returns.round(3))) == 3
+    target = float(returns[np.argmax(np.abs(returns - returns[0]))])
+    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--expert", best, "--num-demo-episodes", "3",
+                      "--demo-min-length", "0", "--demo-sizes", "1", "--demo-closest-return", str(target + 0.01),
+                      "--demo-dir", "closest", "--no-write-pool", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert load(str(tmp_path / "closest" / "Hopper-v5.npz"))["rewards"].sum() == pytest.approx(target, abs=1e-3)
     # A second collection re-rolls the expert deterministically: the same first trajectory again.
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--expert", best, "--num-demo-episodes", "1",
                       "--demo-min-length", "0", "--demo-dir", "again", cwd=tmp_path)
