@@ -1,7 +1,7 @@
 """What the scripts are for, checked from outside: the learned reward is what PPO optimises, the teacher scores
 the executed actions, a termination collects the absorbing reward for ever, a time-limit cut bootstraps, success is
-recorded, each evaluation episode counts to its own end, --eval-stochastic deploys the sampled actions, every GAIL
-variant is a different method, and bc_flow's K is the number of Euler steps it takes."""
+recorded, each evaluation episode counts to its own end and leaves training as it was, --eval-stochastic deploys the
+sampled actions, every GAIL variant is a different method, and bc_flow's K is the number of Euler steps it takes."""
 
 import csv
 import os
@@ -175,3 +175,19 @@ def test_eval_stochastic_deploys_the_sampled_actions(tmp_path):
     assert rows[True]["length_mean"] == rows[True]["sampled_length_mean"]
     assert rows[False]["return_mean"] != rows[False]["sampled_return_mean"]
     assert rows[False]["sampled_return_mean"] == rows[True]["sampled_return_mean"]  # the same student, sampled
+
+
+def test_evaluations_leave_ppo_training_as_it_was(tmp_path):
+    """Each evaluation also runs the sampling policy; its noise comes from a forked random stream, so the trained
+    student does not depend on how often the run evaluates (tests/test_bc.py checks the BC scripts)."""
+    weights = []
+    for eval_every in ("0", "128"):
+        cwd = tmp_path / f"eval{eval_every}"
+        cwd.mkdir()
+        proc = run_script("ppo.py", *TINY, "--total-timesteps", "384", "--eval-every", eval_every, "--save-model",
+                          cwd=cwd)
+        assert proc.returncode == 0, proc.stderr
+        (run_dir,) = run_dirs(cwd)
+        assert len(open(os.path.join(run_dir, "eval.csv")).read().splitlines()) == (2 if eval_every == "0" else 4)
+        weights.append(torch.load(os.path.join(run_dir, "ppo.cleanrl_model"), weights_only=False)["agent"])
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
