@@ -11,15 +11,13 @@ default) for that sampler to mean anything; replacement inpainting (`inpaint`) w
 import argparse
 import glob
 import os
-import sys
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import faopd_envs  # noqa: E402  (registers the tasks; their planners)
-import faopd_ppo as fa  # noqa: E402
+from faopd_checkpoint import fa, load_faopd_run, run_demonstrations  # (puts the repository on the path)
+import faopd_envs  # noqa: E402  (the tasks' planners)
 from collect_experts import load_expert_policy  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -65,20 +63,14 @@ def main(argv=None):
     print("|---|---|---|---|---|---|")
     student_rows = []
     for path in paths:
-        state = torch.load(path, weights_only=False)
-        run_args = fa.Args(**{k: v for k, v in state["args"].items() if k in fa.Args.__dataclass_fields__})
+        state, run_args, agent, teacher = load_faopd_run(path)
         run_args.teacher_dtype = "float32"
-        safe_env = run_args.env_id.replace(":", "_").replace("/", "_")
-        demo = np.load(run_args.demo_path or os.path.join("demos", f"{safe_env}.npz"))
+        demo = run_demonstrations(run_args)
         obs = torch.as_tensor(demo["observations"][:args.pairs], dtype=torch.float32)
         actions = torch.as_tensor(demo["actions"][:args.pairs], dtype=torch.float32)
-        agent = fa.Agent(obs.shape[1], actions.shape[1], run_args.hidden_size, run_args.norm_obs)
-        agent.load_state_dict(state["agent"])
-        flag_dim = int(getattr(run_args, "absorbing", False))
+        flag_dim = int(run_args.absorbing)
         states = torch.cat([agent.normalize(obs), torch.zeros(len(obs), flag_dim)], 1)
         x_dim = states.shape[1] + actions.shape[1]
-        teacher = fa.Teacher(x_dim, run_args)
-        teacher.load_state_dict(state["teacher"])
         for sampler in ("conditional", "inpaint"):
             draws = [fa.generate(teacher, run_args.fm_num_steps, run_args.noise_scale, states=states, x_dim=x_dim,
                                  sampler=sampler)[:, states.shape[1]:] for _ in range(2)]

@@ -17,15 +17,12 @@ Two sources of teachers:
 import argparse
 import glob
 import os
-import sys
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import faopd_envs  # noqa: E402, F401  (registers the tasks)
-import faopd_ppo as fa  # noqa: E402
+from faopd_checkpoint import fa, load_faopd_run  # (puts the repository on the path, registers the tasks)
 from collect_experts import load_expert_policy, load_model  # noqa: E402
 
 
@@ -88,15 +85,9 @@ def offline(args, expert):
 def online(args, expert):
     print("| checkpoint | step | RMS of a_G − expert(s_G) | std of a_G |\n|---|---|---|---|")
     for path in sorted(glob.glob(args.checkpoint)):
-        state = torch.load(path, weights_only=False)
-        run_args = fa.Args(**{k: v for k, v in state["args"].items() if k in fa.Args.__dataclass_fields__})
+        state, run_args, agent, teacher = load_faopd_run(path)
         run_args.teacher_dtype = "float32"
         obs_dim = state["agent"]["obs_rms.mean"].shape[0]
-        act_dim = state["agent"]["actor_logstd"].shape[1]
-        agent = fa.Agent(obs_dim, act_dim, run_args.hidden_size, run_args.norm_obs)
-        agent.load_state_dict(state["agent"])
-        teacher = fa.Teacher(obs_dim + int(run_args.absorbing) + act_dim, run_args)
-        teacher.load_state_dict(state["teacher"])
         stats = agent.obs_rms
         unnormalise = lambda s: (s.double() * torch.sqrt(stats.var + 1e-8) + stats.mean).numpy()  # noqa: E731
         rms, spread = joint_quality(teacher, run_args, obs_dim, unnormalise, expert)

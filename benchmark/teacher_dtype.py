@@ -28,9 +28,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import faopd_envs  # noqa: E402,F401  (registers the tasks)
-import faopd_ppo as fa  # noqa: E402
+from faopd_checkpoint import fa, load_faopd_run, run_demonstrations
 
 
 def student_pairs(agent, run_args, num_pairs, seed):
@@ -96,22 +94,13 @@ def main(argv=None):
     torch.set_num_threads(1)
     reward_rows, sample_rows, gradient_rows = [], [], []
     for path in paths:
-        state = torch.load(path, weights_only=False, map_location="cpu")
-        if state.get("script") != "faopd_ppo.py":
-            sys.exit(f"error: {path} was written by {state.get('script')}, not faopd_ppo.py; pass a faopd_ppo.py checkpoint")
-        run_args = fa.Args(**{k: v for k, v in state["args"].items() if k in fa.Args.__dataclass_fields__})
-        safe_env = run_args.env_id.replace(":", "_").replace("/", "_")
-        demo = np.load(run_args.demo_path or os.path.join(os.path.dirname(fa.__file__), "demos", f"{safe_env}.npz"))
+        state, run_args, agent, teacher = load_faopd_run(path)
+        demo = run_demonstrations(run_args)
         expert_obs = torch.as_tensor(demo["observations"][:args.pairs], dtype=torch.float32)
         expert_actions = torch.as_tensor(demo["actions"][:args.pairs], dtype=torch.float32)
         obs_dim, act_dim = expert_obs.shape[1], expert_actions.shape[1]
-        agent = fa.Agent(obs_dim, act_dim, run_args.hidden_size, run_args.norm_obs)
-        agent.load_state_dict(state["agent"])
         flag_dim = int(run_args.absorbing)
         x_dim = obs_dim + flag_dim + act_dim
-        teacher = fa.Teacher(x_dim, run_args)
-        teacher.load_state_dict(state["teacher"])
-        teacher.eval()
 
         def teacher_input(obs, actions):
             return torch.cat([agent.normalize(obs), torch.zeros(len(obs), flag_dim), actions], 1)

@@ -1,0 +1,33 @@
+"""A faopd_ppo.py run read back from its checkpoint.pt, for the scripts that measure its teacher
+(ad_target_error.py, joint_targets.py, teacher_dtype.py): the run's flags, its student and its teacher."""
+
+import os
+import sys
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import faopd_envs  # noqa: E402,F401  (registers the tasks)
+import faopd_ppo as fa  # noqa: E402
+
+
+def load_faopd_run(path):
+    """(state, run_args, agent, teacher) of a faopd_ppo.py checkpoint; a one-line exit if it is another's. The sizes
+    come from the weights, the teacher's input as faopd_ppo.py builds it: (s_norm, absorbing flag, a)."""
+    state = torch.load(path, weights_only=False, map_location="cpu")
+    if state.get("script") != "faopd_ppo.py":
+        sys.exit(f"error: {path} was written by {state.get('script')}, not faopd_ppo.py; pass a faopd_ppo.py checkpoint")
+    run_args = fa.Args(**{k: v for k, v in state["args"].items() if k in fa.Args.__dataclass_fields__})
+    obs_dim, act_dim = state["agent"]["obs_rms.mean"].shape[0], state["agent"]["actor_logstd"].shape[1]
+    agent = fa.Agent(obs_dim, act_dim, run_args.hidden_size, run_args.norm_obs)
+    agent.load_state_dict(state["agent"])
+    teacher = fa.Teacher(obs_dim + int(run_args.absorbing) + act_dim, run_args)
+    teacher.load_state_dict(state["teacher"])
+    return state, run_args, agent, teacher
+
+
+def run_demonstrations(run_args):
+    """The demonstrations the run learned from: its --demo-path, or the task's shipped default file."""
+    safe_env = run_args.env_id.replace(":", "_").replace("/", "_")
+    return np.load(run_args.demo_path or os.path.join(os.path.dirname(fa.__file__), "demos", f"{safe_env}.npz"))
