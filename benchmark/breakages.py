@@ -397,7 +397,7 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
     ('an evaluation shifts the training random stream',
      'with torch.random.fork_rng(devices=[]):  # a sampling policy must not shift',
      'with torch.no_grad():  # a sampling policy must not shift',
-     ['tests/test_bc.py', 'tests/test_behaviour.py', 'tests/test_faults.py']),
+     ['tests/test_behaviour.py', 'tests/test_faults.py']),
     ('--eval-stochastic ignored',
      'lambda o: agent.act(o, args.eval_stochastic)',
      'lambda o: agent.act(o, False)',

@@ -147,24 +147,6 @@ def test_missing_demo_is_a_clear_error(tmp_path):
     assert proc.returncode != 0 and last_line(proc.stderr).startswith("error: demonstration file")
 
 
-def test_sampling_evaluation_does_not_change_training(tmp_path, hopper_demo):
-    """DP's evaluation draws noise; it must come from a forked random stream, so that the trained weights do
-    not depend on how often the run evaluates (a seed then reproduces across benchmark profiles)."""
-    weights = []
-    for eval_every in ("0", "50"):
-        cwd = tmp_path / f"eval{eval_every}"
-        cwd.mkdir()
-        proc = run_script("bc_diffusion.py", "--env-id", "Hopper-v5", "--demo-path", hopper_demo,
-                          "--num-gradient-steps", "200", "--eval-every", eval_every, "--eval-episodes", "1",
-                          "--num-diffusion-steps", "10", "--save-model", cwd=cwd)
-        assert proc.returncode == 0, proc.stderr
-        (run_dir,) = run_dirs(cwd)
-        rows = open(os.path.join(run_dir, "eval.csv")).read().splitlines()
-        assert len(rows) == (2 if eval_every == "0" else 5)  # header + final, or header + 3 + final
-        weights.append(torch.load(os.path.join(run_dir, "bc_diffusion.cleanrl_model"), weights_only=False)["policy"])
-    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
-
-
 @pytest.mark.parametrize("schedule", ["linear", "cosine"])
 def test_diffusion_schedules_end_in_noise_and_sample_the_data_at_the_scripts_T(schedule):
     """At the script's own T, ᾱ_T ≈ 0 (sampling starts from N(0, I) for a reason), and DDPM and DDIM-10 with the

@@ -177,17 +177,27 @@ def test_eval_stochastic_deploys_the_sampled_actions(tmp_path):
     assert rows[False]["sampled_return_mean"] == rows[True]["sampled_return_mean"]  # the same student, sampled
 
 
-def test_evaluations_leave_ppo_training_as_it_was(tmp_path):
-    """Each evaluation also runs the sampling policy; its noise comes from a forked random stream, so the trained
-    student does not depend on how often the run evaluates (tests/test_bc.py checks the BC scripts)."""
+EVALUATION_RUNS = {  # script: (flags, --eval-every, its saved model's weights key, eval.csv rows with the header)
+    "bc_diffusion.py": (["--num-gradient-steps", "200", "--eval-episodes", "1", "--num-diffusion-steps", "10"], "50",
+                        "policy", 5),  # DP's evaluation draws its sampler's noise
+    "ppo.py": ([*TINY, "--total-timesteps", "384"], "128", "agent", 4),  # each evaluation also samples actions
+}
+
+
+@pytest.mark.parametrize("script", sorted(EVALUATION_RUNS))
+def test_evaluations_leave_training_as_it_was(tmp_path, hopper_demo, script):
+    """A policy that samples while it is evaluated draws from a forked random stream, so the trained weights do not
+    depend on how often the run evaluates (a seed then reproduces across benchmark profiles)."""
+    flags, eval_every, key, rows = EVALUATION_RUNS[script]
+    demo = [] if script == "ppo.py" else ["--env-id", "Hopper-v5", "--demo-path", hopper_demo]
     weights = []
-    for eval_every in ("0", "128"):
-        cwd = tmp_path / f"eval{eval_every}"
+    for every in ("0", eval_every):
+        cwd = tmp_path / f"eval{every}"
         cwd.mkdir()
-        proc = run_script("ppo.py", *TINY, "--total-timesteps", "384", "--eval-every", eval_every, "--save-model",
-                          cwd=cwd)
+        proc = run_script(script, *demo, *flags, "--eval-every", every, "--save-model", cwd=cwd)
         assert proc.returncode == 0, proc.stderr
         (run_dir,) = run_dirs(cwd)
-        assert len(open(os.path.join(run_dir, "eval.csv")).read().splitlines()) == (2 if eval_every == "0" else 4)
-        weights.append(torch.load(os.path.join(run_dir, "ppo.cleanrl_model"), weights_only=False)["agent"])
+        assert len(open(os.path.join(run_dir, "eval.csv")).read().splitlines()) == (2 if every == "0" else rows)
+        model = os.path.join(run_dir, f"{script[:-3]}.cleanrl_model")
+        weights.append(torch.load(model, weights_only=False)[key])
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
