@@ -38,6 +38,12 @@ FAST = {"faopd_ppo.py": ["--num-samples", "8", "--ad-teacher-samples", "64", "--
         "fpo.py": ["--reward", "fa-opd", "--num-samples", "8", "--disc-updates", "2"]}
 
 
+def pytest_deselected(items):
+    """Counts the tests a -k or --deselect left out (test_install checks README's count of the whole suite)."""
+    if items:
+        items[0].config.deselected_tests = getattr(items[0].config, "deselected_tests", 0) + len(items)
+
+
 def section_code(script, first, last):
     """A script's lines from section `first` to the end of section `last` (markers dropped), dedented as one block."""
     lines, inside = [], False

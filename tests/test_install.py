@@ -54,3 +54,17 @@ def test_the_suite_runs_in_the_locked_environment():
     installed = {canonical(d.metadata["Name"]): d.version.split("+")[0] for d in metadata.distributions()}
     wrong = {n: (v, installed.get(n, "not installed")) for n, v in locked.items() if installed.get(n) != v}
     assert not wrong, f"installed versions differ from requirements.lock (locked, installed): {wrong}; {REFRESH}"
+
+
+
+def test_the_readme_counts_the_tests_this_suite_has(request):
+    """README's 'Run the tests' says how many tests its command runs: the number this suite collects (checked when
+    the whole of tests/ was collected, as that command does, a -k selection or deselection of it included)."""
+    tests_dir = os.path.dirname(os.path.abspath(__file__))
+    if [os.path.abspath(arg.split("::")[0]) for arg in request.config.args] != [tests_dir]:
+        pytest.skip("only part of the suite was collected")
+    collected = len(request.session.items) + getattr(request.config, "deselected_tests", 0)
+    said = re.search(r"\*\*Run the tests\*\*[^*]*?(\d+) tests", open(os.path.join(ROOT, "README.md")).read())
+    assert said, "README's 'Run the tests' paragraph no longer says how many tests there are"
+    assert int(said.group(1)) == collected, \
+        f"README says {said.group(1)} tests; the suite has {collected}: update 'Run the tests'"
