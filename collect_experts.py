@@ -340,14 +340,19 @@ RECIPES = {
 
 
 def parse_args():
-    """tyro's parse, with the defaults of the task's recipe (if it has one) in place of the generic ones."""
+    """tyro's parse, with the defaults of the task's recipe (if it has one) in place of the generic ones; an
+    --expert replaces the recipe's planner."""
     argv, env_id = sys.argv[1:], Args.env_id
     for i, arg in enumerate(argv):
         if arg == "--env-id" and i + 1 < len(argv):
             env_id = argv[i + 1]
         elif arg.startswith("--env-id="):
             env_id = arg.split("=", 1)[1]
-    return tyro.cli(Args, default=Args(env_id=env_id, **RECIPES.get(env_id, {})))
+    recipe = dict(RECIPES.get(env_id, {}))
+    given = {a.split("=")[0] for a in argv}
+    if "--expert" in given and "--planner" not in given:  # a trained expert in place of the task's planner
+        recipe.pop("planner", None)
+    return tyro.cli(Args, default=Args(env_id=env_id, **recipe))
 
 
 def demo_sizes(args):
@@ -391,13 +396,14 @@ def check_args(args):
                  "--demo-sizes 1 (or a --demo-name)")
     if args.demo_closest_return is not None and not np.isfinite(args.demo_closest_return):
         sys.exit(f"error: --demo-closest-return is {args.demo_closest_return}; pass a finite return")
-    try:  # before the rollouts, so that a folder that cannot be written loses no work
-        os.makedirs(args.demo_dir, exist_ok=True)
-        if not os.access(args.demo_dir, os.W_OK):
-            raise PermissionError("not writable")
-    except OSError as e:
-        sys.exit(f"error: --demo-dir {args.demo_dir!r} cannot be written ({e.strerror or e}); pass a folder you can "
-                 "write")
+    # Before the rollouts, so that a folder that cannot be written loses no work; made only when written to.
+    existing = os.path.abspath(args.demo_dir)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing) or not os.access(existing, os.W_OK):
+        problem = "not a folder" if not os.path.isdir(existing) else "not writable"
+        sys.exit(f"error: --demo-dir {args.demo_dir!r} cannot be written ({existing} is {problem}); pass a folder "
+                 "you can write")
     if args.demo_env_kwargs is not None:
         try:
             demo_env_kwargs = json.loads(args.demo_env_kwargs)
@@ -513,12 +519,15 @@ def load_expert_policy(expert_path):
                  "--expert (README 'Tasks')")
     try:
         ck = torch.load(expert_path, weights_only=False, map_location="cpu")
-        agent = load_model(expert_path, None)
+        script = ck.get("script", "ppo.py") if isinstance(ck, dict) else None
+        if script == "ppo.py":
+            agent = load_model(expert_path, None)
     except Exception as e:  # not a torch file, or not a ppo.py model
-        sys.exit(f"error: --expert {expert_path!r} is not a model saved by ppo.py ({type(e).__name__}: {e})")
-    if ck.get("script", "ppo.py") != "ppo.py":  # an imitation learner's student is no expert of record
-        sys.exit(f"error: --expert {expert_path!r} was trained by {ck['script']}, not ppo.py; pass a ppo.py model "
-                 "(README 'Tasks')")
+        sys.exit(f"error: --expert {expert_path!r} is not a model saved by ppo.py ({type(e).__name__}: "
+                 f"{str(e).splitlines()[0] if str(e) else ''})")
+    if script != "ppo.py":  # an imitation learner's student is no expert of record
+        sys.exit(f"error: --expert {expert_path!r} was trained by {script or 'no script of this repository'}, not "
+                 "ppo.py; pass a ppo.py model (README 'Tasks')")
 
     def act(o):
         with torch.no_grad():

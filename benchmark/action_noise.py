@@ -13,11 +13,11 @@ import sys
 from types import SimpleNamespace
 
 import numpy as np
-import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 import faopd_ppo  # noqa: E402
+from faopd_checkpoint import read_checkpoint  # noqa: E402
 
 
 if __name__ == "__main__":
@@ -33,7 +33,7 @@ if __name__ == "__main__":
              "| run (step) | student σ | dataset |Δa| / |a| | " + " | ".join(f"success, σ = {n}" for n in noises) + " |",
              "|---|---|---|" + "---|" * len(noises)]
     for path in args.checkpoints:
-        state = torch.load(path, weights_only=False)
+        state = read_checkpoint(path)
         run_args = state["args"]
         env_args = SimpleNamespace(env_id=run_args["env_id"], env_kwargs=run_args["env_kwargs"])
         envs = faopd_ppo.make_vector_env(env_args, 1, "probe")

@@ -18,6 +18,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import drail_ppo as dr  # noqa: E402
+from faopd_checkpoint import read_checkpoint  # noqa: E402
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
 parser.add_argument("checkpoint", help="a drail_ppo.py checkpoint.pt (a glob is expanded; the first match is used)")
@@ -29,7 +30,7 @@ cli = parser.parse_args()
 matches = sorted(glob.glob(cli.checkpoint))
 if not matches:
     sys.exit(f"error: no checkpoint matches {cli.checkpoint!r}")
-state = torch.load(matches[0], weights_only=False)
+state = read_checkpoint(matches[0])
 args = dr.Args(**{k: v for k, v in state["args"].items() if k in dr.Args.__dataclass_fields__})
 env = gym.make(args.env_id, **json.loads(args.env_kwargs))
 obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]

@@ -12,10 +12,25 @@ import faopd_envs  # noqa: E402,F401  (registers the tasks)
 import faopd_ppo as fa  # noqa: E402
 
 
+def read_checkpoint(path):
+    """The state a script's checkpoint.pt holds (a run folder: its checkpoint.pt); a one-line exit if there is none."""
+    if os.path.isdir(path):
+        path = os.path.join(path, "checkpoint.pt")
+    if not os.path.isfile(path):
+        sys.exit(f"error: no checkpoint at {path}; pass a run's checkpoint.pt (or its folder)")
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as e:
+        sys.exit(f"error: {path} is not a checkpoint a script here wrote ({type(e).__name__}); pass a run's checkpoint.pt")
+    if not isinstance(state, dict) or "agent" not in state or "args" not in state:
+        sys.exit(f"error: {path} is not a run's checkpoint.pt (a .cleanrl_model holds no run flags); pass checkpoint.pt")
+    return state
+
+
 def load_faopd_run(path):
     """(state, run_args, agent, teacher) of a faopd_ppo.py checkpoint; a one-line exit if it is another's. The sizes
     come from the weights, the teacher's input as faopd_ppo.py builds it: (s_norm, absorbing flag, a)."""
-    state = torch.load(path, weights_only=False, map_location="cpu")
+    state = read_checkpoint(path)
     if state.get("script") != "faopd_ppo.py":
         sys.exit(f"error: {path} was written by {state.get('script')}, not faopd_ppo.py; pass a faopd_ppo.py checkpoint")
     run_args = fa.Args(**{k: v for k, v in state["args"].items() if k in fa.Args.__dataclass_fields__})

@@ -14,12 +14,12 @@ import sys
 
 import gymnasium as gym
 import numpy as np
-import torch
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import faopd_envs  # noqa: E402,F401  (registers the tasks)
 import faopd_ppo  # noqa: E402
 from faopd_envs import MEDIUM_MAZE  # noqa: E402
+from faopd_checkpoint import read_checkpoint  # noqa: E402
 
 FREE = {(i, j) for i, row in enumerate(MEDIUM_MAZE) for j, v in enumerate(row) if v == 0}
 
@@ -38,7 +38,7 @@ def path_length(start, goal):
 
 
 def probe(checkpoint, episodes=60):
-    state = torch.load(checkpoint, weights_only=False)
+    state = read_checkpoint(checkpoint)
     agent = faopd_ppo.Agent(6, 2, state["args"]["hidden_size"], state["args"]["norm_obs"])
     agent.load_state_dict(state["agent"])
     env = gym.make("faopd_envs:Maze2d-v0")

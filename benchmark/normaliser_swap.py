@@ -15,6 +15,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import faopd_ppo as fa  # noqa: E402
+from faopd_checkpoint import read_checkpoint  # noqa: E402
 
 NORMALISER = ("obs_rms.mean", "obs_rms.var", "obs_rms.count")
 
@@ -31,7 +32,10 @@ def main(argv=None):
     print("| run | weights | normaliser | return (mean action) | episode length |")
     print("|---|---|---|---|---|")
     for folder in folders:
-        final = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
+        final = read_checkpoint(folder)
+        if not os.path.isfile(os.path.join(folder, "best.cleanrl_model")):
+            raise SystemExit(f"error: {folder} holds no best.cleanrl_model (no evaluation finished); pass a run folder "
+                             "past its first evaluation")
         best = torch.load(os.path.join(folder, "best.cleanrl_model"), weights_only=False)
         run_args = fa.Args(**{k: v for k, v in final["args"].items() if k in fa.Args.__dataclass_fields__})
         students = {"final": final["agent"], "best": best["agent"]}

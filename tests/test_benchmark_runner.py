@@ -480,3 +480,17 @@ def test_the_fm_heads_have_the_papers_number_only_on_the_learned_reward():
     assert rows == {"fm-ppo_true-reward": "–", "fm-ppo_fa-opd": "0.125", "fm-ppo-ad_fa-opd": "0.161",
                     "fpo_fa-opd": "0.053"}
     assert "the flow-matching heads: its controlled policy-head comparison on Maze2d" in table
+
+
+@pytest.mark.parametrize("tool", ["action_noise.py", "ad_target_error.py", "normaliser_swap.py",
+                                  "drail_reward_noise.py"])
+def test_the_checkpoint_readers_refuse_what_is_no_checkpoint_in_one_line(tmp_path, tool):
+    """A file that is not a checkpoint, a folder without one: a one-line error, no traceback."""
+    (tmp_path / "notes.txt").write_text("not a checkpoint")
+    (tmp_path / "empty_run").mkdir()
+    for path in ("notes.txt", "empty_run"):
+        proc = subprocess.run([sys.executable, os.path.join(ROOT, "benchmark", tool), path], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=120)
+        lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
+        assert proc.returncode != 0 and lines[-1].startswith("error: ") and "Traceback" not in proc.stderr, \
+            (tool, path, proc.stderr)

@@ -121,6 +121,11 @@ def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
     assert ce.parse_args().mppi_samples == 8
     monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "Pendulum-v1"])  # no recipe: generic
     assert (ce.parse_args().planner, ce.parse_args().demo_min_length) == (None, 0)
+    monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "faopd_envs:Maze2d-v0", "--expert", "x.pt"])
+    assert (ce.parse_args().planner, ce.parse_args().num_demo_episodes) == (None, 100)  # the expert, not the planner
+    monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "faopd_envs:Maze2d-v0", "--expert=x.pt",
+                                     "--planner", "maze-planner"])
+    assert ce.parse_args().planner == "maze-planner"  # both given: check_args refuses them
 
 
 @pytest.mark.parametrize("extra,message", [
@@ -129,6 +134,9 @@ def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
     (["--expert", "none.pt"], "error: no expert at none.pt; train one with ppo.py and pass its best.cleanrl_model "
                               "as --expert (README 'Tasks')"),
     (["--expert", "bad.pt"], "error: --expert 'bad.pt' is not a model saved by ppo.py"),
+    (["--expert", "fpo.cleanrl_model"], "error: --expert 'fpo.cleanrl_model' was trained by fpo.py, not ppo.py; pass "
+                                        "a ppo.py model (README 'Tasks')"),
+    (["--expert", "list.pt"], "error: --expert 'list.pt' was trained by no script of this repository, not ppo.py"),
     (["--expert", os.path.join(ROOT, "experts", "Walker2d-v5", "expert.pt")],
      "error: the expert {walker} has obs/action dims 17/6, which Hopper-v5 does not; pass the expert of this "
      "--env-id"),
@@ -142,9 +150,13 @@ def test_task_recipes_set_the_defaults_and_flags_override(monkeypatch):
     (["--demo-dir", "bad.pt/demos"], "error: --demo-dir 'bad.pt/demos' cannot be written")])
 def test_bad_expert_input_is_a_clear_error(tmp_path, extra, message):
     (tmp_path / "bad.pt").write_text("not a model")
+    torch.save({"script": "fpo.py", "agent": {"velocity_net.0.weight": torch.zeros(1)}}, tmp_path / "fpo.cleanrl_model")
+    torch.save([1, 2], tmp_path / "list.pt")
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", *extra, cwd=tmp_path)
     walker = os.path.join(ROOT, "experts", "Walker2d-v5", "expert.pt")
     assert proc.returncode != 0 and last_line(proc.stderr).startswith(message.format(walker=walker)), proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "demos").exists()  # refused before anything is written
 
 
 SHIPPED = sorted(glob.glob(os.path.join(ROOT, "demos", "*.npz")))
