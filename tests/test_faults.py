@@ -127,14 +127,23 @@ def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper
     assert torch.load(os.path.join(folder, "best.cleanrl_model"), weights_only=False)["score"] == 1e9
 
 
-@pytest.mark.parametrize("script", ["ppo.py", "gail_ppo.py", "drail_ppo.py"])
-def test_each_ppo_script_restores_what_it_holds_itself(tmp_path, script):
+LEARNED_REWARD = ["--demo-path", MAZE_DEMO]
+
+
+@pytest.mark.parametrize("script,extra", [
+    ("ppo.py", []), ("gail_ppo.py", [*LEARNED_REWARD, *FAST["gail_ppo.py"]]),
+    ("drail_ppo.py", [*LEARNED_REWARD, *FAST["drail_ppo.py"]])], ids=["ppo", "gail", "drail"])
+def test_each_ppo_script_restores_what_it_holds_itself(tmp_path, script, extra):
     """What each script restores outside the shared sections (its student, optimiser, discriminator, return
-    normaliser; FA-OPD: the tests above). Killed in its final evaluation, it finishes bit-exactly as the
-    uninterrupted run did: the same weights, random state and evaluation rows. Killed mid-run (where resume is not
-    bit-exact: the envs start new episodes), its optimiser goes on: Adam's step count is the uninterrupted run's."""
-    demo = [] if script == "ppo.py" else ["--demo-path", MAZE_DEMO, *FAST[script]]
-    args = ["--env-id", "faopd_envs:Maze2d-v0", *demo, "--num-envs", "2", "--num-steps", "64", "--num-minibatches",
+    normaliser; FA-OPD: the tests above; fm_ppo.py: tests/test_fm_ppo.py; fpo.py's teacher: tests/test_fpo.py)."""
+    check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, script, extra)
+
+
+def check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, script, extra):
+    """Killed in its final evaluation, a run finishes bit-exactly as the uninterrupted run did: the same weights,
+    optimiser, random state and evaluation rows. Killed mid-run (where resume is not bit-exact: the envs start new
+    episodes), its optimiser goes on: Adam's step count is the uninterrupted run's."""
+    args = ["--env-id", "faopd_envs:Maze2d-v0", *extra, "--num-envs", "2", "--num-steps", "64", "--num-minibatches",
             "2", "--update-epochs", "10", "--hidden-size", "64", "--eval-episodes", "4", "--eval-every", "512",
             "--total-timesteps", "768", "--reward-norm"]  # 6 iterations of 2 × 10 Adam steps; a return normaliser
     (tmp_path / "whole").mkdir()

@@ -12,6 +12,7 @@ from torch.distributions import Normal
 
 import fm_ppo
 from conftest import BANDIT, TINY, run_dirs, run_script, scalar_series
+from test_faults import LEARNED_REWARD, check_a_killed_run_resumes_as_if_uninterrupted
 
 
 def smooth_agent(act_dim, steps=50, **overrides):
@@ -183,3 +184,13 @@ def test_fm_ppo_with_action_distillation_on_the_learned_reward(tmp_path, hopper_
     ad = scalar_series(run_dir, "losses/action_distillation")
     assert len(ad) == 4 and np.isfinite(ad).all() and ad[-1] < ad[0], ad
     assert min(scalar_series(run_dir, "teacher/reward_mean")) > 0  # the learned reward, offset
+
+
+@pytest.mark.parametrize("script,extra", [
+    ("fm_ppo.py", ["--variant", "a2c"]),  # two optimiser groups (critics, actor), a Q critic
+    ("fm_ppo.py", ["--reward", "fa-opd", "--beta", "2", *LEARNED_REWARD, "--num-samples", "8", "--disc-updates", "2",
+                   "--fm-num-steps", "2", "--trace", "exact"])], ids=["fm-a2c", "fm-ppo-ad"])
+def test_a_killed_flow_policy_run_resumes_as_if_uninterrupted(tmp_path, script, extra):
+    """The flow heads' own state (the velocity net, FM-A2C's two optimiser groups and Q, FA-OPD's teacher and its
+    optimiser): killed in the final evaluation, the resumed run ends bit-exactly as the uninterrupted one."""
+    check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, script, extra)
