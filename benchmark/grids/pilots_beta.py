@@ -7,7 +7,8 @@ by the flag).
     python benchmark/run.py pilots_beta --workers 2 --only '^(?!faopd_envs:(Maze2d|FetchPick)-v0__fa-opd-beta0__)'
 
 (β = 0 on Maze2d is pilots_maze's, and Fetch-pick has only the β-linear runs: the report counts those two cells
-as not run.)
+as not run.) Fetch-pick's β-linear runs were left unrun (2026-12-24) once Hopper had answered (it loses there, so
+the default stays β = 2; README "FA-OPD on the six tasks"): `--only 'FetchPick.*betalinear'` makes them.
 """
 
 STUDY = "pilots_beta"
