@@ -4,7 +4,7 @@ line (as written, in every file of SCRIPTS that holds it, so the shared sections
 tests can catch it) in a temporary clone of this checkout, runs its tests with pytest -x in one process (so the
 first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all 103, about two and a half hours (a MISSED one runs all its tests)
+    python benchmark/breakages.py                 # all 110, about two and a half hours (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
 
@@ -438,6 +438,35 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
      'kept = [min(kept, key=lambda e: abs(e["rewards"].sum() - args.demo_closest_return))]',
      'kept = kept[:1]',
      ['tests/test_collect_experts.py']),
+    # round 5 (2026-12-24)
+    ('report bootstrap never resamples the runs',
+     'rng.choice(s, size=len(s))',
+     's',
+     ['tests/test_benchmark_runner.py']),
+    ('FM-A2C Q not frozen for the actor term',
+     'frozen_q = {name: w.detach() for name, w in agent.q_net.named_parameters()}',
+     'frozen_q = dict(agent.q_net.named_parameters())',
+     ['tests/test_fm_ppo.py']),
+    ('demonstrations of another env accepted',
+     'if metadata.get("env_id", args.env_id) != args.env_id:',
+     'if False:',
+     ['tests/test_bad_input.py']),
+    ('collect --expert on a goal task keeps its planner',
+     'recipe.pop("planner", None)',
+     'pass',
+     ['tests/test_collect_experts.py']),
+    ('runner reruns a run committed with the results',
+     'if os.path.exists(os.path.join(committed_dir(run, root), "final.json")):',
+     'if False:',
+     ['tests/test_benchmark_runner.py']),
+    ('FPO log-ratio summed over its pairs, not averaged',
+     'logratio = (b_old_losses[mb_inds] - losses).mean(1)  # FPO\'s log-ratio',
+     'logratio = (b_old_losses[mb_inds] - losses).sum(1)  # FPO\'s log-ratio',
+     ['tests/test_fpo.py']),
+    ('CNF exact trace misses an action dimension',
+     'for i in range(a.shape[1]))',
+     'for i in range(a.shape[1] - 1))',
+     ['tests/test_fm_ppo.py']),
 ]
 
 

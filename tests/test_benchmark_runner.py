@@ -308,6 +308,11 @@ def test_report_on_synthetic_logs(tmp_path):
     assert report.probability_of_improvement(x, y) == pytest.approx(brute) == pytest.approx((0.625 + 0.5) / 2)
     point, lo, hi = report.stratified_bootstrap_iqm({"a": np.array([0.2, 0.4, 0.6, 0.8])})
     assert lo <= point <= hi and 0.2 <= lo and hi <= 0.8
+    # Runs (0, 1) resampled: (0, 0), (0, 1), (1, 0), (1, 1) with IQM 0, 0.5, 0.5, 1, so the 2.5 and 97.5 % points
+    # are 0 and 1. Within tasks only: (0, 0, 0, 0) and (1, 1, 1, 1) give IQM 0.5 whatever the draw (a bootstrap
+    # that pooled the tasks' runs would not).
+    assert report.stratified_bootstrap_iqm({"a": np.array([0.0, 1.0])}) == (0.5, 0.0, 1.0)
+    assert report.stratified_bootstrap_iqm({"a": np.zeros(4), "b": np.ones(4)}) == (0.5, 0.5, 0.5)
     assert "Hopper-v5__gail__seed3 | 1,000 env steps | 800.0 | – | – | 800.0 (1,000) | – | – | 2.0 min |" in open(out / "runs.md").read()
     # Ranks on Hopper: fa-opd (mean 2000) 1, fp (1500) 2, gail (600) 3; the paper's among the three: FA-OPD 3358.9,
     # GAIL 2921.7, FP 1950.4. The best's mean resampled from (1000, 2000, 3000) is 1000 or 3000 with chance 1/27 each
