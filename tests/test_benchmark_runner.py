@@ -99,23 +99,27 @@ def run_runner(grid_path, workdir, *extra, timeout=400):
                            "--workdir", str(workdir), *extra], capture_output=True, text=True, timeout=timeout)
 
 
-def test_resume_after_killed_run(tmp_path, hopper_demo):
-    """Kill the runner while its run is in flight; the next invocation resumes it from its checkpoint (not from
-    scratch), finishes it, and a third invocation finds nothing to do."""
+def start_a_runner_with_one_run(tmp_path, hopper_demo, study, steps):
+    """A runner (its own process group) of a one-run FA-OPD grid, once the run's first checkpoint is written:
+    (the runner's process, the grid's path, the run, its folder)."""
     flags = (f"{TINY_FLAGS} --demo-path {hopper_demo} --ad-teacher-samples 64 --ad-teacher-steps 2 --num-samples 4 "
              "--disc-updates 1 --eval-every 0")
-    grid = write_grid(tmp_path / "g.py", "resume", {"fa-opd": f"faopd_ppo.py {flags}"},
-                      {"Hopper-v5": {"steps": 128 * 40}}, [1])
+    grid = write_grid(tmp_path / "g.py", study, {"fa-opd": f"faopd_ppo.py {flags}"}, {"Hopper-v5": {"steps": steps}},
+                      [1])
     proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir",
                              str(tmp_path), "--no-report"], start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     (run,) = runner.expand(runner.load_grid(grid))
     deadline = time.time() + 120
-    while time.time() < deadline:  # wait for the first checkpoints (one per iteration)
-        state, folder = runner.run_state(run, str(tmp_path))
-        if state == "interrupted":
-            break
+    while time.time() < deadline and runner.run_state(run, str(tmp_path))[0] != "interrupted":
         time.sleep(0.2)
+    return proc, grid, run, runner.run_state(run, str(tmp_path))[1]
+
+
+def test_resume_after_killed_run(tmp_path, hopper_demo):
+    """Kill the runner while its run is in flight; the next invocation resumes it from its checkpoint (not from
+    scratch), finishes it, and a third invocation finds nothing to do."""
+    proc, grid, run, folder = start_a_runner_with_one_run(tmp_path, hopper_demo, "resume", 128 * 40)
     time.sleep(2.0)
     os.killpg(proc.pid, signal.SIGKILL)  # the hardest interruption: no handler runs
     proc.wait()
@@ -139,18 +143,7 @@ def test_resume_after_killed_run(tmp_path, hopper_demo):
 def test_a_killed_runner_takes_its_runs_with_it(tmp_path, hopper_demo):
     """SIGKILL to the runner alone (no handler runs in it): its run gets SIGTERM, checkpoints, exits, and leaves
     its folder to the next invocation instead of going on as an orphan."""
-    flags = (f"{TINY_FLAGS} --demo-path {hopper_demo} --ad-teacher-samples 64 --ad-teacher-steps 2 --num-samples 4 "
-             "--disc-updates 1 --eval-every 0")
-    grid = write_grid(tmp_path / "g.py", "orphan", {"fa-opd": f"faopd_ppo.py {flags}"},
-                      {"Hopper-v5": {"steps": 128 * 400}}, [1])
-    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "benchmark", "run.py"), grid, "--workdir",
-                             str(tmp_path), "--no-report"], start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    (run,) = runner.expand(runner.load_grid(grid))
-    deadline = time.time() + 120
-    while time.time() < deadline and runner.run_state(run, str(tmp_path))[0] != "interrupted":
-        time.sleep(0.2)
-    folder = runner.run_state(run, str(tmp_path))[1]
+    proc, grid, run, folder = start_a_runner_with_one_run(tmp_path, hopper_demo, "orphan", 128 * 400)
     # A second runner of the same grid meanwhile leaves the run to the first (it failed it on the folder lock, or
     # started a run not yet begun afresh in a second folder).
     second = run_runner(grid, tmp_path, "--no-report")
