@@ -186,11 +186,11 @@ def test_fm_ppo_with_action_distillation_on_the_learned_reward(tmp_path, hopper_
     assert min(scalar_series(run_dir, "teacher/reward_mean")) > 0  # the learned reward, offset
 
 
-@pytest.mark.parametrize("script,extra", [
-    ("fm_ppo.py", ["--variant", "a2c"]),  # two optimiser groups (critics, actor), a Q critic
-    ("fm_ppo.py", ["--reward", "fa-opd", "--beta", "2", *LEARNED_REWARD, "--num-samples", "8", "--disc-updates", "2",
-                   "--fm-num-steps", "2", "--trace", "exact"])], ids=["fm-a2c", "fm-ppo-ad"])
-def test_a_killed_flow_policy_run_resumes_as_if_uninterrupted(tmp_path, script, extra):
+@pytest.mark.parametrize("extra", [
+    ["--variant", "a2c"],  # two optimiser groups (critics, actor), a Q critic
+    ["--reward", "fa-opd", "--beta", "2", *LEARNED_REWARD, "--num-samples", "8", "--disc-updates", "2",
+     "--fm-num-steps", "2", "--trace", "exact"]], ids=["fm-a2c", "fm-ppo-ad"])
+def test_a_killed_flow_policy_run_resumes_as_if_uninterrupted(tmp_path, extra):
     """The flow heads' own state (the velocity net, FM-A2C's two optimiser groups and Q, FA-OPD's teacher and its
     optimiser): killed in the final evaluation, the resumed run ends bit-exactly as the uninterrupted one."""
-    check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, script, extra)
+    check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, "fm_ppo.py", extra)

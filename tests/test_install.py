@@ -56,7 +56,6 @@ def test_the_suite_runs_in_the_locked_environment():
     assert not wrong, f"installed versions differ from requirements.lock (locked, installed): {wrong}; {REFRESH}"
 
 
-
 def test_the_readme_counts_the_tests_this_suite_has(request):
     """README's 'Run the tests' says how many tests its command runs: the number this suite collects (checked when
     the whole of tests/ was collected, as that command does, a -k selection or deselection of it included)."""
