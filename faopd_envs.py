@@ -11,6 +11,9 @@ constructor kwargs (`--env-kwargs '{"init_noise_ratio": 1.5, "goal_noise_ratio":
 `info["success"]` at every step, and has a flat Box observation. README "Tasks" gives each definition.
 """
 
+import contextlib
+import os
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -58,6 +61,10 @@ class Maze2d(gym.Env):
 
         check_ratios(init_noise_ratio, goal_noise_ratio)
         self.maze_env = PointMazeEnv(maze_map=MEDIUM_MAZE, render_mode=render_mode, continuing_task=True)
+        # gymnasium-robotics 1.4 writes the maze's MuJoCo XML into the temp folder and never deletes it (7 kB per
+        # env, thousands per grid); the model is loaded by now, so the file can go.
+        with contextlib.suppress(OSError):
+            os.remove(self.maze_env.tmp_xml_file_path)
         self.init_noise_ratio, self.goal_noise_ratio = init_noise_ratio, goal_noise_ratio
         self.cells = maze_cells(coverage, cell_seed)
         self.action_space = self.maze_env.action_space

@@ -3,6 +3,7 @@ hand-made success and failure, and widens its initial-state spread with a larger
 
 import json
 import os
+import tempfile
 
 import gymnasium as gym
 import mujoco
@@ -48,6 +49,17 @@ def test_maze_success_and_failure():
         obs, reward, terminated, _, info = env.step(np.zeros(2))
     assert not info["success"] and not terminated and reward == 0.0
     assert np.linalg.norm(obs[:2] - obs[4:]) > 5
+
+
+def test_maze_leaves_nothing_in_the_temp_folder(tmp_path, monkeypatch):
+    """gymnasium-robotics writes the maze's XML into the temp folder and keeps it; a grid makes thousands of
+    envs. Each Maze2d deletes its file once the model is loaded, and still steps."""
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    env = gym.make("faopd_envs:Maze2d-v0")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
+    assert os.listdir(tmp_path) == []
 
 
 def test_maze_success_is_within_half_a_unit_of_the_goal():
