@@ -12,13 +12,13 @@ import os
 import sys
 import time
 
-import gymnasium as gym
 import numpy as np
 import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 import faopd_ppo  # noqa: E402  (its command line is parsed under __main__ only)
+from faopd_checkpoint import at_least_one, task_env  # noqa: E402
 
 
 def iteration_seconds(agent, optimizer, obs_dim, ad_rows, minibatch=128, steps=320):
@@ -40,10 +40,11 @@ if __name__ == "__main__":
     parser.add_argument("--env-id", default="Walker2d-v5")
     parser.add_argument("--repeats", type=int, default=5)
     cli = parser.parse_args()
+    at_least_one(parser, "--repeats", cli.repeats)
     torch.set_num_threads(1)
-    env = gym.make(cli.env_id)
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    env.close()
+    envs = task_env(cli.env_id)
+    obs_dim, act_dim = envs.single_observation_space.shape[0], envs.single_action_space.shape[0]
+    envs.close()
     agent = faopd_ppo.Agent(obs_dim, act_dim, faopd_ppo.Args.hidden_size)
     optimizer = torch.optim.Adam(agent.parameters(), lr=3e-4)
     settings = [0, 128, 1024]

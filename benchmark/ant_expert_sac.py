@@ -30,6 +30,7 @@ from torch.distributions import Normal
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import faopd_envs  # noqa: E402,F401 (registers the tasks)
 import ppo  # noqa: E402 (its evaluation: the task's success and return, here metres of progress)
+from faopd_checkpoint import read_torch_file  # noqa: E402
 
 LOG_STD_MIN, LOG_STD_MAX = -5, 2
 
@@ -76,7 +77,7 @@ if __name__ == "__main__":
     parser.add_argument("--checkpoint-every", type=int, default=50_000)
     parser.add_argument("--resume", default=None)
     args = parser.parse_args()
-    resume = torch.load(args.resume, weights_only=False) if args.resume else None
+    resume = read_torch_file(parser, "--resume", args.resume, ("args", "buf", "actor")) if args.resume else None
     if resume:
         args = argparse.Namespace(**{**resume["args"], "resume": args.resume,
                                      "total_timesteps": max(args.total_timesteps, resume["args"]["total_timesteps"])})

@@ -24,6 +24,7 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import faopd_envs  # noqa: E402,F401 (registers the tasks)
 import ppo  # noqa: E402 (the model's loading and saving, the task's evaluation)
+from faopd_checkpoint import read_torch_file  # noqa: E402
 
 ENV_ID = "faopd_envs:AntGoal-v0"
 
@@ -86,11 +87,13 @@ def main():
     torch.manual_seed(args.seed)
     torch.set_num_threads(1)
     rng = np.random.default_rng(args.seed)
+    model_args = argparse.Namespace(env_id=ENV_ID, env_kwargs="{}")  # what ppo.evaluate reads
+    checkpoint = read_torch_file(parser, "--init-model", args.init_model, ("agent", "obs_dim", "act_dim", "args"))
+    if checkpoint.get("script", "ppo.py") != "ppo.py" or checkpoint["args"].get("env_id") != ENV_ID:
+        parser.error(f"--init-model {args.init_model!r} is not a ppo.py model of {ENV_ID}")
+    agent = ppo.load_model(args.init_model, model_args)
     run_dir = os.path.join("runs", f"{ENV_ID}__ant-expert-selfimitation__{args.seed}__{int(time.time())}")
     os.makedirs(run_dir)
-    model_args = argparse.Namespace(env_id=ENV_ID, env_kwargs="{}")  # what ppo.evaluate reads
-    checkpoint = torch.load(args.init_model, weights_only=False, map_location="cpu")
-    agent = ppo.load_model(args.init_model, model_args)
     noise_std = args.noise_scale * agent.actor_logstd.exp().detach().numpy()[0]
     optimizer = torch.optim.Adam(agent.actor_mean.parameters(), lr=args.learning_rate)
     envs = gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID) for _ in range(args.episodes)],

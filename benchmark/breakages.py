@@ -4,7 +4,7 @@ line (as written, in every file of SCRIPTS that holds it, so the shared sections
 tests can catch it) in a temporary clone of this checkout, runs its tests with pytest -x in one process (so the
 first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all 110, about two and a half hours (a MISSED one runs all its tests)
+    python benchmark/breakages.py                 # all 117, about two and a half hours (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
 
@@ -467,6 +467,35 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
      'for i in range(a.shape[1]))',
      'for i in range(a.shape[1] - 1))',
      ['tests/test_fm_ppo.py']),
+    # round 6 (2026-12-24)
+    ('Maze2d leaves its XML in the temp folder',
+     'os.remove(self.maze_env.tmp_xml_file_path)',
+     'pass',
+     ['tests/test_envs.py']),
+    ('--vf-coef ignored',
+     'loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef',
+     'loss = pg_loss - args.ent_coef * entropy_loss + v_loss * 0.5',
+     ['tests/test_ppo_update.py']),
+    ('--ad-teacher-steps ignored (the joint samples take --fm-num-steps)',
+     'joint = generate(teacher, args.ad_teacher_steps, args.noise_scale, num_samples=num_samples,',
+     'joint = generate(teacher, args.fm_num_steps, args.noise_scale, num_samples=num_samples,',
+     ['tests/test_faopd_run.py', 'tests/test_faopd_math.py']),
+    ("the reward's Dist always a mean (--dist-reduction ignored)",
+     '                               args.dist_reduction, args.common_random_numbers)\n',
+     '                               "mean", args.common_random_numbers)\n',
+     ['tests/test_faopd_math.py', 'tests/test_faopd_run.py']),
+    ('--reward-clip ignored',
+     'rewards.clamp_(-args.reward_clip, args.reward_clip)',
+     'rewards.clamp_(-1e9, 1e9)',
+     ['tests/test_ppo_update.py']),
+    ('resume forgets the return normaliser',
+     '        return_rms.load_state_dict(resume_state["return_rms"])\n',
+     '',
+     ['tests/test_faults.py']),
+    ('every evaluation episode starts alike',
+     'obs, _ = envs.reset(seed=seed)',
+     'obs, _ = envs.reset(seed=[seed] * num_episodes)',
+     ['tests/test_behaviour.py', 'tests/test_faopd_run.py']),
 ]
 
 

@@ -1,8 +1,10 @@
 """A faopd_ppo.py run read back from its checkpoint.pt, for the scripts that measure its teacher
-(ad_target_error.py, joint_targets.py, teacher_dtype.py): the run's flags, its student and its teacher."""
+(ad_target_error.py, joint_targets.py, teacher_dtype.py): the run's flags, its student and its teacher; and the
+benchmark scripts' other readers of what a user passes (a task's env, a count), each with a one-line error."""
 
 import os
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import torch
@@ -24,6 +26,34 @@ def read_checkpoint(path):
         sys.exit(f"error: {path} is not a checkpoint a script here wrote ({type(e).__name__}); pass a run's checkpoint.pt")
     if not isinstance(state, dict) or "agent" not in state or "args" not in state:
         sys.exit(f"error: {path} is not a run's checkpoint.pt (a .cleanrl_model holds no run flags); pass checkpoint.pt")
+    return state
+
+
+def task_env(env_id, env_kwargs="{}"):
+    """A one-env vector env of `env_id`, made as the training scripts make theirs: a one-line exit for an unknown id,
+    a module that does not register it, kwargs it cannot take, or a non-Box action space."""
+    return fa.make_vector_env(SimpleNamespace(env_id=env_id, env_kwargs=env_kwargs), 1, "probe")
+
+
+def at_least_one(parser, name, value):
+    """`value` of the flag `name` if ≥ 1, else argparse's own one-line usage error."""
+    if value < 1:
+        parser.error(f"{name} is {value}; it must be ≥ 1")
+    return value
+
+
+def read_torch_file(parser, flag, path, keys):
+    """torch.load of the file that `flag` names, which must hold `keys`; argparse's one-line usage error if it is
+    missing, not a torch file, or another kind of file."""
+    if not os.path.isfile(path):
+        parser.error(f"{flag} {path!r} is not a file")
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as e:
+        parser.error(f"{flag} {path!r} is not a torch file ({type(e).__name__})")
+    missing = [key for key in keys if not isinstance(state, dict) or key not in state]
+    if missing:
+        parser.error(f"{flag} {path!r} holds no {', '.join(missing)}: it is not the file this flag takes")
     return state
 
 

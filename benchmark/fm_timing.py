@@ -15,7 +15,6 @@ import os
 import sys
 import time
 
-import gymnasium as gym
 import numpy as np
 import torch
 
@@ -25,6 +24,7 @@ import faopd_envs  # noqa: E402,F401 (registers the goal tasks)
 import faopd_ppo  # noqa: E402
 import fm_ppo  # noqa: E402
 import fpo  # noqa: E402
+from faopd_checkpoint import task_env  # noqa: E402
 
 BATCH, MINIBATCH, ACT_STEPS = 8192, 256, 40_000
 
@@ -54,9 +54,10 @@ if __name__ == "__main__":
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    env = gym.make(args.env_id)
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    raw_obs = np.stack([env.observation_space.sample() for _ in range(1000)]).clip(-10, 10)
+    envs = task_env(args.env_id)
+    obs_dim, act_dim = envs.single_observation_space.shape[0], envs.single_action_space.shape[0]
+    raw_obs = np.stack([envs.single_observation_space.sample() for _ in range(1000)]).clip(-10, 10)
+    envs.close()
     s, a = torch.randn(BATCH, obs_dim), torch.randn(BATCH, act_dim).clamp(-1, 1)
     adv, ret = torch.randn(BATCH), torch.randn(BATCH)
     rows = []

@@ -12,7 +12,6 @@ import os
 import sys
 import time
 
-import gymnasium as gym
 import numpy as np
 import torch
 
@@ -21,6 +20,7 @@ sys.path.insert(0, ROOT)
 import bc_diffusion  # noqa: E402
 import bc_flow  # noqa: E402
 import faopd_ppo  # noqa: E402
+from faopd_checkpoint import at_least_one, task_env  # noqa: E402
 
 
 def action_latencies(act, raw_obs, batch):
@@ -42,10 +42,12 @@ if __name__ == "__main__":
     parser.add_argument("--env-id", default="Hopper-v5")
     parser.add_argument("--batch", type=int, default=32)
     args = parser.parse_args()
+    at_least_one(parser, "--batch", args.batch)
     torch.set_num_threads(1)
-    env = gym.make(args.env_id)
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    obs, _ = env.reset(seed=0)
+    envs = task_env(args.env_id)
+    obs_dim, act_dim = envs.single_observation_space.shape[0], envs.single_action_space.shape[0]
+    obs = envs.reset(seed=0)[0][0]
+    envs.close()
     fa_args = faopd_ppo.Args()
     policies = {
         "FA-OPD student (faopd_ppo.py)": faopd_ppo.Agent(obs_dim, act_dim, fa_args.hidden_size).act,

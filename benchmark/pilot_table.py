@@ -7,6 +7,9 @@ import csv
 import os
 import sys
 
+if len(sys.argv) != 2 or not os.path.isfile(os.path.join(sys.argv[1], "commands.txt")):
+    sys.exit(f"usage: python benchmark/pilot_table.py <study folder>; it must hold commands.txt (lines `name | flags`) "
+             f"and each pilot's <name>/eval.csv{'' if len(sys.argv) != 2 else f', and {sys.argv[1]!r} has none'}")
 study = sys.argv[1]
 print("| pilot | flags | steps run | best eval return | last eval return (step) |")
 print("|---|---|---|---|---|")
@@ -14,7 +17,8 @@ for line in open(os.path.join(study, "commands.txt")):
     if line.startswith("#") or "|" not in line:
         continue
     name, flags = (part.strip() for part in line.split("|", 1))
-    rows = list(csv.DictReader(open(os.path.join(study, name, "eval.csv"))))
+    eval_csv = os.path.join(study, name, "eval.csv")
+    rows = list(csv.DictReader(open(eval_csv))) if os.path.isfile(eval_csv) else []
     if not rows:
         print(f"| {name} | `{flags}` | 0 | – | – |")
         continue

@@ -5,6 +5,7 @@ around the old value, the earlier default) and without? The critic of faopd_ppo.
     python benchmark/value_clip_check.py > benchmark/results/pilots_faopd/value_clip_check.md
 """
 
+import argparse
 import os
 import sys
 
@@ -45,6 +46,7 @@ def fit(clip, scale, iterations=5, n=4096, obs_dim=11, seed=0):
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     torch.set_num_threads(1)
     print("| target scale | value loss | RMS error after iterations 1 … 5 |")
     print("|---|---|---|")

@@ -492,3 +492,25 @@ def test_the_checkpoint_readers_refuse_what_is_no_checkpoint_in_one_line(tmp_pat
         lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
         assert proc.returncode != 0 and lines[-1].startswith("error: ") and "Traceback" not in proc.stderr, \
             (tool, path, proc.stderr)
+
+
+@pytest.mark.parametrize("tool, args, said", [
+    ("latency.py", ["--env-id", "Nope-v0"], "error: cannot make env 'Nope-v0'"),
+    ("fm_timing.py", ["--env-id", "Nope-v0"], "error: cannot make env 'Nope-v0'"),
+    ("ad_cost.py", ["--env-id", "CartPole-v1"], "has a Discrete action space"),
+    ("latency.py", ["--batch", "0"], "error: --batch is 0; it must be ≥ 1"),
+    ("ad_cost.py", ["--repeats", "0"], "error: --repeats is 0; it must be ≥ 1"),
+    ("pilot_table.py", ["."], "it must hold commands.txt"),
+    ("ant_expert_sac.py", ["--resume", "notes.txt"], "error: --resume 'notes.txt' is not a torch file"),
+    ("ant_expert_selfimitation.py", ["--init-model", "nope.pt"], "error: --init-model 'nope.pt' is not a file"),
+    ("value_clip_check.py", ["--bogus"], "error: unrecognized arguments: --bogus"),
+])
+def test_the_measuring_tools_refuse_bad_input_in_one_line(tmp_path, tool, args, said):
+    """An unknown env or one without continuous actions, a count below 1, a missing or foreign file, a flag the tool
+    does not have: one line that says so, no traceback, no run folder."""
+    (tmp_path / "notes.txt").write_text("not a torch file")
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "benchmark", tool), *args], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
+    assert proc.returncode != 0 and said in lines[-1] and "Traceback" not in proc.stderr, (tool, proc.stderr)
+    assert not (tmp_path / "runs").exists()

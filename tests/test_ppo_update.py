@@ -60,7 +60,7 @@ def test_gae_sums_discounted_td_errors_within_each_episode():
 
 @pytest.mark.parametrize("clip_vloss", [False, True])
 def test_the_update_minimises_the_clipped_surrogate_value_loss_and_entropy_bonus(clip_vloss):
-    N, OBS, ACT, clip, ent_coef, vf_coef = 64, 3, 2, 0.2, 0.01, 0.5
+    N, OBS, ACT, clip, ent_coef, vf_coef = 64, 3, 2, 0.2, 0.01, 0.7  # not the defaults: a flag ignored fails
     torch.manual_seed(0)
     agent = ppo.Agent(OBS, ACT, 16, norm_obs=False, init_logstd=-0.5)
     gen = torch.Generator().manual_seed(1)
