@@ -4,7 +4,7 @@ line (as written, in every file of SCRIPTS that holds it, so the shared sections
 tests can catch it) in a temporary clone of this checkout, runs its tests with pytest -x in one process (so the
 first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all 117, about two and a half hours (a MISSED one runs all its tests)
+    python benchmark/breakages.py                 # all 120, about two and a half hours (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
 
@@ -496,6 +496,18 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
      'obs, _ = envs.reset(seed=seed)',
      'obs, _ = envs.reset(seed=[seed] * num_episodes)',
      ['tests/test_behaviour.py', 'tests/test_faopd_run.py']),
+    ('PPO minibatches never reshuffled',
+     '            np.random.shuffle(b_inds)\n',
+     '',
+     ['tests/test_ppo_update.py', 'tests/test_behaviour.py']),
+    ("the student's gradients accumulate over minibatches",
+     '                optimizer.zero_grad()\n',
+     '',
+     ['tests/test_ppo_update.py', 'tests/test_behaviour.py']),
+    ("the teacher's gradients accumulate over minibatches",
+     '                teacher_optimizer.zero_grad()\n',
+     '',
+     ['tests/test_faopd_math.py', 'tests/test_faopd_run.py', 'tests/test_behaviour.py']),
 ]
 
 

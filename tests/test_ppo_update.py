@@ -102,6 +102,59 @@ def test_the_update_minimises_the_clipped_surrogate_value_loss_and_entropy_bonus
     assert 0.3 < ns["clipfracs"][0] < 0.9  # the clip binds for some transitions and not for others
 
 
+def test_each_epoch_is_a_fresh_partition_and_each_step_takes_its_own_minibatchs_gradient():
+    """update_epochs passes over the batch, each a new random partition into minibatches (every transition once);
+    each optimiser step gets the gradient of its own minibatch alone: with every transition alike, every step's
+    gradient is the same (accumulated ones would grow)."""
+    N, OBS, ACT, epochs = 8, 3, 2, 4
+    torch.manual_seed(0)
+    np.random.seed(0)
+    agent = ppo.Agent(OBS, ACT, 16, norm_obs=False, init_logstd=-0.5)
+    seen, forward = [], agent.get_action_and_value
+
+    def recording(x, action=None):
+        seen.append(x[:, 0].long().tolist())
+        return forward(x, action)
+
+    class RecordingOptimizer:
+        param_groups = [{"lr": 0.0}]
+
+        def __init__(self, params):
+            self.params, self.grads = list(params), []
+
+        def zero_grad(self):
+            for p in self.params:
+                p.grad = None
+
+        def step(self):  # the weights stay: every minibatch is scored at the same ones
+            self.grads.append(torch.cat([p.grad.flatten() for p in self.params]).clone())
+
+    def stop(message):
+        raise AssertionError(message)
+
+    def update(b_obs, b_actions, b_advantages, norm_adv):
+        optimizer = RecordingOptimizer(agent.parameters())
+        run_sections("ppo-update", "ppo-step", agent=agent, b_obs=b_obs, b_actions=b_actions, b_logprobs=torch.zeros(N),
+                     b_advantages=b_advantages, b_values=torch.zeros(N), b_returns=torch.ones(N),
+                     optimizer=optimizer, global_step=0, stop=stop,
+                     args=update_args(N, minibatch_size=N // 2, update_epochs=epochs, norm_adv=norm_adv))
+        return optimizer.grads
+
+    agent.get_action_and_value = recording
+    distinct = torch.cat([torch.arange(N, dtype=torch.float32)[:, None], torch.zeros(N, OBS - 1)], 1)
+    update(distinct, torch.zeros(N, ACT), torch.linspace(-1, 1, N), norm_adv=True)
+    passes = [seen[2 * e] + seen[2 * e + 1] for e in range(epochs)]
+    assert all(sorted(p) == list(range(N)) for p in passes)  # each pass: every transition once
+    partitions = {tuple(sorted(map(frozenset, (seen[2 * e], seen[2 * e + 1])), key=min)) for e in range(epochs)}
+    assert len(partitions) > 1 and passes[0] != list(range(N))  # reshuffled, not the batch's own order
+
+    alike = torch.ones(N, OBS)
+    grads = update(alike, torch.full((N, ACT), 0.3), torch.full((N,), 0.5), norm_adv=False)  # (normalised: 0)
+    assert len(grads) == 2 * epochs and grads[0].abs().sum() > 0
+    for g in grads[1:]:
+        assert torch.allclose(g, grads[0], atol=1e-6)
+
+
 def pooled_with_prior(rows, prior=1e-4):
     """Mean and variance of `rows` pooled with RunningMeanStd's prior (mean 0, var 1, weight `prior`): the
     count-weighted variances plus the spread of the two means."""
