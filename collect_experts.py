@@ -495,7 +495,8 @@ def first_transitions(episodes, n):
 
 
 def write_demonstrations(path, episodes, metadata):
-    """Write episodes to one .npz (float32 arrays, flat over steps; README: 'Demonstration file format')."""
+    """Write episodes to one .npz (float32 arrays, flat over steps; README: 'Demonstration file format'), atomically:
+    a kill while it writes leaves the file that was there before, not half of a new one."""
     cat = lambda k, dt: np.concatenate([e[k] for e in episodes]).astype(dt)
     starts = np.concatenate([np.arange(len(e["rewards"])) == 0 for e in episodes])
     returns = [float(e["rewards"].sum()) for e in episodes]
@@ -503,11 +504,12 @@ def write_demonstrations(path, episodes, metadata):
                 returns=returns, mean_return=float(np.mean(returns)),
                 success_rate=float(np.mean([e["successes"].max() for e in episodes])))
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    np.savez_compressed(path, observations=cat("observations", np.float32), actions=cat("actions", np.float32),
-                        next_observations=cat("next_observations", np.float32),
+    np.savez_compressed(path + ".tmp.npz", observations=cat("observations", np.float32),
+                        actions=cat("actions", np.float32), next_observations=cat("next_observations", np.float32),
                         rewards=cat("rewards", np.float32), terminations=cat("terminations", bool),
                         truncations=cat("truncations", bool), episode_starts=starts,
                         metadata=np.array(json.dumps(meta)))
+    os.replace(path + ".tmp.npz", path)
     return meta
 
 

@@ -1049,8 +1049,9 @@ if __name__ == "__main__":
         if len(kept) < 1 + resume_state["eval_rows"]:
             sys.exit(f"error: {eval_csv} holds fewer rows than the checkpoint counts ({resume_state['eval_rows']}); "
                      "put the run's own eval.csv back beside its checkpoint.pt, or start the run afresh")
-        with open(eval_csv, "w") as f:
+        with open(eval_csv + ".tmp", "w") as f:  # then replaced whole: a kill here loses no row
             f.writelines(kept)
+        os.replace(eval_csv + ".tmp", eval_csv)
     else:
         with open(eval_csv, "w") as f:
             f.write(",".join(["global_step", *eval_columns, "wall_s"]) + "\n")

@@ -15,7 +15,7 @@ import torch
 import collect_experts as ce
 import faopd_envs
 import faopd_ppo
-from conftest import ROOT, TINY, last_line, run_dirs, run_script
+from conftest import ROOT, TINY, last_line, run_dirs, run_script, write_random_demos
 
 
 def load(path):
@@ -247,6 +247,24 @@ def test_planner_collection_resumes(tmp_path):
     assert len(again) == 3 and len(calls) == len(again[2]["actions"])  # only the third episode was run
     for a, b in zip(first, again[:2]):
         assert np.array_equal(a["observations"], b["observations"])
+
+
+def test_a_kill_while_demonstrations_are_written_keeps_the_file_that_was_there(tmp_path, monkeypatch):
+    """The archive goes to a temporary name and replaces the old one whole: a write cut short (here: half an
+    archive, then Ctrl-C) leaves the earlier file as it was, and no half-written one under its name."""
+    path = str(tmp_path / "demos.npz")
+    write_random_demos(path, "faopd_envs:Maze2d-v0", num_episodes=1, max_steps=20)
+    before = open(path, "rb").read()
+
+    def cut_short(file, **arrays):
+        open(file, "wb").write(before[: len(before) // 2])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez_compressed", cut_short)
+    episodes = ce.rollout_episodes("faopd_envs:Maze2d-v0", {}, lambda o: np.zeros(2), 1, seed=1, max_steps=20)
+    with pytest.raises(KeyboardInterrupt):
+        ce.write_demonstrations(path, episodes, {"env_id": "faopd_envs:Maze2d-v0"})
+    assert open(path, "rb").read() == before
 
 
 def test_hopper_demonstrations_are_shipped():

@@ -281,3 +281,49 @@ def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint
     state = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
     assert state["iteration"] == 2 and state["optimizer"]["state"]  # trained: not the untrained checkpoint 0
     assert all(torch.isfinite(v).all() for v in state["agent"].values())
+
+
+def test_a_kill_while_resume_rewrites_eval_csv_loses_no_row(tmp_path):
+    """--resume drops the rows written after the checkpoint by writing eval.csv again: cut short there (half the
+    text, then Ctrl-C), the file keeps every row it had, and the next --resume drops them as it should."""
+    import builtins
+    import types
+
+    import ppo
+    from conftest import run_script_sections
+
+    run_dir = tmp_path / "runs" / "Hopper-v5__ppo__1__1"
+    run_dir.mkdir(parents=True)
+    rows = "global_step,return_mean\n2048,1.0\n4096,2.0\n6144,3.0\n"  # the last row came after the checkpoint
+    (run_dir / "eval.csv").write_text(rows)
+    args = types.SimpleNamespace(track=False, resume=str(run_dir / "checkpoint.pt"), save_model=False,
+                                 total_timesteps=8192, num_iterations=4, batch_size=2048)
+    resume_state = {"run_name": run_dir.name, "finished": False, "global_step": 4096, "args": vars(args),
+                    "eval_rows": 2, "wall_s": 0.0}
+
+    class CutShort:
+        def __init__(self, file):
+            self.file = file
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.file.close()
+
+        def writelines(self, lines):
+            self.file.write("".join(lines)[:10])
+            raise KeyboardInterrupt
+
+    def cut_short_open(path, mode="r", *more, **kw):
+        file = builtins.open(path, mode, *more, **kw)
+        return CutShort(file) if "w" in mode and os.path.basename(path).startswith("eval.csv") else file
+
+    def logging(**names):
+        return run_script_sections("ppo.py", ppo, "logging", "logging", args=args, resume_state=resume_state, **names)
+
+    with pytest.raises(KeyboardInterrupt):
+        logging(open=cut_short_open)
+    assert (run_dir / "eval.csv").read_text() == rows
+    logging()["writer"].close()
+    assert (run_dir / "eval.csv").read_text() == "global_step,return_mean\n2048,1.0\n4096,2.0\n"
