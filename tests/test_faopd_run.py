@@ -140,6 +140,7 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     series = {}
     for name, flags in {"default": teacher, "teacher-minibatch": teacher + ["--ad-teacher-draw", "minibatch"],
                         "teacher-pool": teacher + ["--ad-teacher-pool", "768"],
+                        "teacher-steps": [*teacher[:-1], "2"],  # --ad-teacher-steps 2, not 5
                         "sample": teacher + ["--ad-action", "sample"], "sum": teacher + ["--ad-reduction", "sum"],
                         "student": student, "both": ["--ad-states", "both", "--fm-num-steps", "5"],
                         "inpaint": student + ["--ad-sampler", "inpaint"]}.items():
