@@ -340,20 +340,23 @@ def test_the_teacher_takes_the_state_parts_flow_time_apart_from_the_actions(arch
 def test_the_teacher_update_passes_over_the_pairs_reshuffled_after_each_pass():
     """The `teacher-update` section as written (faopd_ppo.py's; word-for-word fm_ppo's and fpo's), the teacher's
     loss replaced by a recorder: --disc-updates 15 over 40 expert and 40 rollout pairs in minibatches of 8 are three
-    passes of five minibatches, each pass every pair once, in a new order each pass."""
+    passes of five minibatches, each pass every pair once, in a new order each pass; each Adam step follows its own
+    minibatch's zeroed gradient and backward pass (no gradient carried over)."""
     torch.manual_seed(0)
     obs_dim, act_dim, num_steps, num_envs = 2, 1, 5, 8
-    seen = []
+    seen, calls = [], []
 
     def recording_loss(teacher, x_expert, x_agent, args, state_dim, fit_conditional):
         seen.append((x_expert[:, 0].tolist(), x_agent[:, 0].tolist()))  # column 0: the pair's id
-        return torch.zeros((), requires_grad=True) * 1.0, {}
+        leaf = torch.zeros((), requires_grad=True)
+        leaf.register_hook(lambda grad: calls.append("backward"))
+        return leaf * 1.0, {}
 
     args = types.SimpleNamespace(absorbing=True, reward_update_freq=1, disc_batch_size=8, disc_updates=15,
                                  temperature=0.1)
     raw_obs = torch.arange(100.0, 140.0).repeat_interleave(obs_dim).view(num_steps, num_envs, obs_dim)
     expert_obs = torch.arange(40.0).repeat_interleave(obs_dim).view(40, obs_dim)
-    optimizer = types.SimpleNamespace(zero_grad=lambda: None, step=lambda: None)
+    optimizer = types.SimpleNamespace(zero_grad=lambda: calls.append("zero_grad"), step=lambda: calls.append("step"))
     writer = types.SimpleNamespace(add_scalar=lambda *a: None)
     run_script_sections(
         "faopd_ppo.py", fa, "teacher-update", "teacher-update", args=args, raw_obs=raw_obs, obs_dim=obs_dim,
@@ -365,7 +368,7 @@ def test_the_teacher_update_passes_over_the_pairs_reshuffled_after_each_pass():
         state_dim=obs_dim + 1, teacher_fits_conditional=False, stop=None, teacher_optimizer=optimizer,
         global_step=0, estimate_dist_chunked=lambda teacher, x, args: (torch.zeros(len(x)), torch.zeros(len(x))),
         teacher_autocast=lambda args, device: contextlib.nullcontext())
-    assert len(seen) == 15
+    assert len(seen) == 15 and calls == ["zero_grad", "backward", "step"] * 15
     for side, ids in ((0, set(range(40))), (1, set(range(100, 140)))):
         passes = [sum((seen[5 * p + j][side] for j in range(5)), []) for p in range(3)]
         assert all(sorted(order) == sorted(ids) for order in passes), "a pass misses or repeats pairs"
