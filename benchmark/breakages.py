@@ -4,7 +4,7 @@ line (as written, in every file of SCRIPTS that holds it, so the shared sections
 tests can catch it) in a temporary clone of this checkout, runs its tests with pytest -x in one process (so the
 first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all 120, about two and a half hours (a MISSED one runs all its tests)
+    python benchmark/breakages.py                 # all 121, about two and a half hours (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
 
@@ -508,6 +508,10 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
      '                teacher_optimizer.zero_grad()\n',
      '',
      ['tests/test_faopd_math.py', 'tests/test_faopd_run.py', 'tests/test_behaviour.py']),
+    ("GAIL's and DRAIL's discriminator gradients accumulate over minibatches",
+     '                    disc_optimizer.zero_grad()\n',
+     '',
+     ['tests/test_gail.py', 'tests/test_drail.py']),
 ]
 
 
