@@ -290,6 +290,21 @@ def test_two_mode_teacher_scores_in_distribution_above_out_of_distribution(two_m
     assert (reward_in > reward_out.median()).float().mean() > 0.9
 
 
+def test_the_rewards_dist_follows_dist_reduction():
+    """The rollout's Dist (estimate_dist_chunked, as the reward takes it) with --dist-reduction sum is the mean
+    times the joint dimension, for the same draws."""
+    torch.manual_seed(12)
+    teacher = fa.Teacher(5, small_args())
+    x = torch.randn(40, 5)
+    estimates = {}
+    for reduction in ("mean", "sum"):
+        torch.manual_seed(13)
+        estimates[reduction] = fa.estimate_dist_chunked(teacher, x, small_args(dist_reduction=reduction))
+    (mean0, mean1), (sum0, sum1) = estimates["mean"], estimates["sum"]
+    assert torch.allclose(sum0, 5 * mean0, rtol=1e-5) and torch.allclose(sum1, 5 * mean1, rtol=1e-5)
+    assert not torch.allclose(mean0, mean1)
+
+
 def test_bfloat16_inference_matches_float32():
     torch.manual_seed(10)
     args = small_args()
