@@ -1060,11 +1060,13 @@ if __name__ == "__main__":
                 for j in range(min(len(x_expert), len(x_agent_train)) // mb):
                     sl = slice(j * mb, (j + 1) * mb)
                     d_loss, d_stats = discriminator_loss(disc, x_expert[perm_e[sl]], x_agent_train[perm_a[sl]])
+                    # >>> shared: discriminator-step
                     if not torch.isfinite(d_loss):
                         stop(f"error: discriminator loss is {d_loss.item()} at step {global_step}")
                     disc_optimizer.zero_grad()
                     d_loss.backward()
                     disc_optimizer.step()
+                    # <<< shared: discriminator-step
             for key, value in d_stats.items():
                 writer.add_scalar(f"teacher/{key}", value, global_step)
             writer.add_scalar("teacher/loss", d_loss.item(), global_step)

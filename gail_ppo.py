@@ -1097,11 +1097,13 @@ if __name__ == "__main__":
                     sl = slice(j * mb, (j + 1) * mb)
                     d_loss, d_stats = discriminator_loss(disc, agent, [x[perm_e[sl]] for x in expert_pairs],
                                                          [x[perm_a[sl]] for x in agent_pairs], args, vail_beta)
+                    # >>> shared: discriminator-step
                     if not torch.isfinite(d_loss):
                         stop(f"error: discriminator loss is {d_loss.item()} at step {global_step}")
                     disc_optimizer.zero_grad()
                     d_loss.backward()
                     disc_optimizer.step()
+                    # <<< shared: discriminator-step
                     if args.variant == "vail":
                         vail_beta = vail_beta_update(vail_beta, d_stats["kl"], args)
             for key, value in d_stats.items():

@@ -1,8 +1,10 @@
 """gail_ppo.py: each variant's discriminator learns a separable pair of batches; AIRL's reward; WAIL's
 penalty; VAIL's dual coefficient; every variant end to end."""
 
+import contextlib
 import json
 import os
+import types
 
 import pytest
 import torch
@@ -211,3 +213,27 @@ def test_unknown_variant(tmp_path, hopper_demo):
     proc = run_script("gail_ppo.py", "--variant", "bcgan", "--demo-path", hopper_demo, cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr
     assert "invalid choice 'bcgan' for argument '--variant'" in proc.stderr  # tyro checks the Literal
+
+
+@pytest.mark.parametrize("script", ["gail_ppo.py", "drail_ppo.py"])
+def test_each_discriminator_step_takes_its_own_minibatchs_gradient_and_a_non_finite_loss_stops(script):
+    """The `discriminator-step` section as written (GAIL's and DRAIL's): zeroed gradient, backward pass, Adam step,
+    in that order, for every minibatch; a NaN loss stops the run (its last checkpoint kept) before any step."""
+    import importlib
+
+    from conftest import run_script_sections
+
+    module, calls = importlib.import_module(script[:-3]), []
+    optimizer = types.SimpleNamespace(zero_grad=lambda: calls.append("zero_grad"), step=lambda: calls.append("step"))
+
+    def stop(message):
+        calls.append(message)
+        raise SystemExit(message)
+
+    for loss in (1.0, float("nan")):
+        leaf = torch.zeros((), requires_grad=True)
+        leaf.register_hook(lambda grad: calls.append("backward"))
+        with contextlib.suppress(SystemExit):
+            run_script_sections(script, module, "discriminator-step", "discriminator-step", d_loss=leaf + loss,
+                                disc_optimizer=optimizer, stop=stop, global_step=7)
+    assert calls == ["zero_grad", "backward", "step", "error: discriminator loss is nan at step 7"]
