@@ -11,6 +11,7 @@ faopd_ppo.py's code word for word, so that `diff faopd_ppo.py drail_ppo.py` show
     python drail_ppo.py --env-id Hopper-v5
 """
 
+import errno
 import functools
 import fcntl
 import hashlib
@@ -667,16 +668,21 @@ def check_flags(args, rules):
                  "'{\"init_noise_ratio\": 1.5}'")
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
-    sys.excepthook = exit_on_out_of_memory  # from here on
+    sys.excepthook = exit_on_exhausted_resources  # from here on
 
 
-def exit_on_out_of_memory(kind, error, traceback):
-    """Sizes this machine cannot hold (a network's width, the batch, the teacher's samples): one line, not a
-    traceback; the last checkpoint is kept. Any other error goes to Python's own hook."""
+def exit_on_exhausted_resources(kind, error, traceback):
+    """Sizes this machine cannot hold (a network's width, the batch, the teacher's samples) and a full disk: one
+    line, not a traceback; the last checkpoint is kept. Any other error goes to Python's own hook."""
     if isinstance(error, (MemoryError, torch.OutOfMemoryError)) or "can't allocate memory" in str(error):
         asked = str(error).partition("tried to allocate ")[2].split(" ")[0]  # the CPU allocator's bytes
         print(f"error: out of memory{f' ({int(asked) / 2**30:,.1f} GiB asked for)' if asked.isdigit() else ''}; "
               "lower the sizes this run asks for (--hidden-size, the batch or sample counts) and rerun",
+              file=sys.stderr)
+    elif ((isinstance(error, OSError) and error.errno in (errno.ENOSPC, errno.EDQUOT))
+          or (isinstance(error, RuntimeError) and "inline_container" in str(error))):  # torch.save's own error
+        print(f"error: no space left to write {getattr(error, 'filename', None) or 'a file'} (the disk or quota is "
+              "full); free some, then rerun (a run: --resume its checkpoint.pt, the last good one is kept)",
               file=sys.stderr)
     else:
         sys.__excepthook__(kind, error, traceback)
@@ -936,7 +942,12 @@ if __name__ == "__main__":
         state.update(extra_checkpoint_state())
         state["sha256"] = state_digest(state).hexdigest()
         tmp = os.path.join(run_dir, "checkpoint.pt.tmp")
-        torch.save(state, tmp)
+        try:
+            torch.save(state, tmp)
+        except BaseException:  # a full disk, an interruption: no half-written file is left to fill it
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise
         os.replace(tmp, os.path.join(run_dir, "checkpoint.pt"))
 
     def stop(message):

@@ -327,3 +327,45 @@ def test_a_kill_while_resume_rewrites_eval_csv_loses_no_row(tmp_path):
     assert (run_dir / "eval.csv").read_text() == rows
     logging()["writer"].close()
     assert (run_dir / "eval.csv").read_text() == "global_step,return_mean\n2048,1.0\n4096,2.0\n"
+
+
+def test_a_full_disk_keeps_the_last_checkpoint_leaves_no_partial_file_and_says_so_in_one_line(tmp_path, capsys):
+    """torch.save cut short by a full disk (its own RuntimeError, as a real one raised on a 2 MB tmpfs): the
+    `checkpointing` section removes the half-written checkpoint.pt.tmp and keeps checkpoint.pt; the scripts' error
+    hook turns that error, and an OSError of a full disk (eval.csv, final.json), into one line. The sections are
+    word-for-word the same in every script (test_shared_sections): ppo.py's stand for all."""
+    import errno
+    import random
+    import types
+
+    import ppo
+    from conftest import run_script_sections
+
+    (tmp_path / "checkpoint.pt").write_bytes(b"the last good one")
+    (tmp_path / "eval.csv").write_text("global_step\n")
+    full = RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 1415680 vs 1415568")
+
+    def save_on_a_full_disk(state, path):
+        open(path, "wb").write(b"half a checkpo")
+        raise full
+
+    agent = ppo.Agent(3, 1, 8)
+    ns = run_script_sections(
+        "ppo.py", ppo, "checkpointing", "checkpointing", run_dir=str(tmp_path), eval_csv=str(tmp_path / "eval.csv"),
+        run_name="r", global_step=0, agent=agent, optimizer=torch.optim.Adam(agent.parameters()),
+        args=types.SimpleNamespace(), previous_wall_s=0.0, start_time=time.time(), random=random,
+        extra_checkpoint_state=dict, torch=types.SimpleNamespace(save=save_on_a_full_disk, cuda=torch.cuda,
+                                                                   get_rng_state=torch.get_rng_state),
+        signal=types.SimpleNamespace(signal=lambda *a: None, SIGTERM=None, SIGINT=None, SIG_IGN=None))
+    with pytest.raises(RuntimeError):
+        ns["save_checkpoint"](1)
+    assert sorted(os.listdir(tmp_path)) == ["checkpoint.pt", "eval.csv"]
+    assert (tmp_path / "checkpoint.pt").read_bytes() == b"the last good one"
+    for error, named in ((full, "a file"), (OSError(errno.ENOSPC, "No space left on device", "runs/r/eval.csv"),
+                                            "runs/r/eval.csv")):
+        ppo.exit_on_exhausted_resources(type(error), error, None)
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert lines == [f"error: no space left to write {named} (the disk or quota is full); free some, then rerun "
+                         "(a run: --resume its checkpoint.pt, the last good one is kept)"]
+    ppo.exit_on_exhausted_resources(ValueError, ValueError("a bug"), None)  # anything else: Python's own report
+    assert "ValueError: a bug" in capsys.readouterr().err
