@@ -14,19 +14,28 @@ import faopd_envs  # noqa: E402,F401  (registers the tasks)
 import faopd_ppo as fa  # noqa: E402
 
 
-def read_checkpoint(path):
-    """The state a script's checkpoint.pt holds (a run folder: its checkpoint.pt); a one-line exit if there is none."""
-    if os.path.isdir(path):
-        path = os.path.join(path, "checkpoint.pt")
+def load_torch_file(path, keys, fail):
+    """torch.load of `path`, which must hold `keys`; `fail(why)` (which exits) if it is missing, not a torch file,
+    or another kind of file."""
     if not os.path.isfile(path):
-        sys.exit(f"error: no checkpoint at {path}; pass a run's checkpoint.pt (or its folder)")
+        fail("is not a file")
     try:
         state = torch.load(path, weights_only=False, map_location="cpu")
     except Exception as e:
-        sys.exit(f"error: {path} is not a checkpoint a script here wrote ({type(e).__name__}); pass a run's checkpoint.pt")
-    if not isinstance(state, dict) or "agent" not in state or "args" not in state:
-        sys.exit(f"error: {path} is not a run's checkpoint.pt (a .cleanrl_model holds no run flags); pass checkpoint.pt")
+        fail(f"is not a torch file ({type(e).__name__})")
+    missing = [key for key in keys if not isinstance(state, dict) or key not in state]
+    if missing:
+        fail(f"holds no {', '.join(missing)}: it is not the kind of file asked for")
     return state
+
+
+def read_checkpoint(path):
+    """The state a script's checkpoint.pt holds (a run folder: its checkpoint.pt; a .cleanrl_model holds no run
+    flags); a one-line exit if there is none."""
+    if os.path.isdir(path):
+        path = os.path.join(path, "checkpoint.pt")
+    return load_torch_file(path, ("agent", "args"), lambda why: sys.exit(
+        f"error: {path} {why}; pass a run's checkpoint.pt (or its folder)"))
 
 
 def task_env(env_id, env_kwargs="{}"):
@@ -43,18 +52,8 @@ def at_least_one(parser, name, value):
 
 
 def read_torch_file(parser, flag, path, keys):
-    """torch.load of the file that `flag` names, which must hold `keys`; argparse's one-line usage error if it is
-    missing, not a torch file, or another kind of file."""
-    if not os.path.isfile(path):
-        parser.error(f"{flag} {path!r} is not a file")
-    try:
-        state = torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as e:
-        parser.error(f"{flag} {path!r} is not a torch file ({type(e).__name__})")
-    missing = [key for key in keys if not isinstance(state, dict) or key not in state]
-    if missing:
-        parser.error(f"{flag} {path!r} holds no {', '.join(missing)}: it is not the file this flag takes")
-    return state
+    """load_torch_file of the file that `flag` names; argparse's one-line usage error if it is not one."""
+    return load_torch_file(path, keys, lambda why: parser.error(f"{flag} {path!r} {why}"))
 
 
 def load_faopd_run(path):
