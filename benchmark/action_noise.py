@@ -33,7 +33,7 @@ if __name__ == "__main__":
              "| run (step) | student σ | dataset |Δa| / |a| | " + " | ".join(f"success, σ = {n}" for n in noises) + " |",
              "|---|---|---|" + "---|" * len(noises)]
     for path in args.checkpoints:
-        state = read_checkpoint(path)
+        state = read_checkpoint(path, scripts=("faopd_ppo.py", "gail_ppo.py", "drail_ppo.py"))  # with demos
         run_args = state["args"]
         env_args = SimpleNamespace(env_id=run_args["env_id"], env_kwargs=run_args["env_kwargs"])
         envs = faopd_ppo.make_vector_env(env_args, 1, "probe")

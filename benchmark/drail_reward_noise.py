@@ -30,7 +30,7 @@ cli = parser.parse_args()
 matches = sorted(glob.glob(cli.checkpoint))
 if not matches:
     sys.exit(f"error: no checkpoint matches {cli.checkpoint!r}")
-state = read_checkpoint(matches[0])
+state = read_checkpoint(matches[0], scripts=("drail_ppo.py",))
 args = dr.Args(**{k: v for k, v in state["args"].items() if k in dr.Args.__dataclass_fields__})
 env = gym.make(args.env_id, **json.loads(args.env_kwargs))
 obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]

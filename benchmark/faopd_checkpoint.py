@@ -29,13 +29,21 @@ def load_torch_file(path, keys, fail):
     return state
 
 
-def read_checkpoint(path):
-    """The state a script's checkpoint.pt holds (a run folder: its checkpoint.pt; a .cleanrl_model holds no run
-    flags); a one-line exit if there is none."""
+GAUSSIAN_STUDENTS = ("ppo.py", "faopd_ppo.py", "gail_ppo.py", "drail_ppo.py")  # the scripts of one Agent
+
+
+def read_checkpoint(path, scripts=GAUSSIAN_STUDENTS, env_id=None):
+    """The state a checkpoint.pt of one of `scripts` holds (a run folder: its checkpoint.pt), of `env_id` if given;
+    a one-line exit for anything else (a .cleanrl_model, which holds no checksum or optimiser, included)."""
     if os.path.isdir(path):
         path = os.path.join(path, "checkpoint.pt")
-    return load_torch_file(path, ("agent", "args"), lambda why: sys.exit(
+    state = load_torch_file(path, ("agent", "args", "sha256"), lambda why: sys.exit(
         f"error: {path} {why}; pass a run's checkpoint.pt (or its folder)"))
+    if state.get("script") not in scripts:
+        sys.exit(f"error: {path} was written by {state.get('script')}; pass a checkpoint of {' or '.join(scripts)}")
+    if env_id and state["args"].get("env_id") != env_id:
+        sys.exit(f"error: {path} is a run on {state['args'].get('env_id')}; pass one on {env_id}")
+    return state
 
 
 def task_env(env_id, env_kwargs="{}"):
@@ -59,9 +67,7 @@ def read_torch_file(parser, flag, path, keys):
 def load_faopd_run(path):
     """(state, run_args, agent, teacher) of a faopd_ppo.py checkpoint; a one-line exit if it is another's. The sizes
     come from the weights, the teacher's input as faopd_ppo.py builds it: (s_norm, absorbing flag, a)."""
-    state = read_checkpoint(path)
-    if state.get("script") != "faopd_ppo.py":
-        sys.exit(f"error: {path} was written by {state.get('script')}, not faopd_ppo.py; pass a faopd_ppo.py checkpoint")
+    state = read_checkpoint(path, scripts=("faopd_ppo.py",))
     run_args = fa.Args(**{k: v for k, v in state["args"].items() if k in fa.Args.__dataclass_fields__})
     obs_dim, act_dim = state["agent"]["obs_rms.mean"].shape[0], state["agent"]["actor_logstd"].shape[1]
     agent = fa.Agent(obs_dim, act_dim, run_args.hidden_size, run_args.norm_obs)

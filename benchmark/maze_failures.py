@@ -38,7 +38,7 @@ def path_length(start, goal):
 
 
 def probe(checkpoint, episodes=60):
-    state = read_checkpoint(checkpoint)
+    state = read_checkpoint(checkpoint, env_id="faopd_envs:Maze2d-v0")
     agent = faopd_ppo.Agent(6, 2, state["args"]["hidden_size"], state["args"]["norm_obs"])
     agent.load_state_dict(state["agent"])
     env = gym.make("faopd_envs:Maze2d-v0")

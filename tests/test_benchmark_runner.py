@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 import pytest
 
-from conftest import ROOT, TINY
+from conftest import ROOT, TINY, run_dirs, run_script
 
 sys.path.insert(0, os.path.join(ROOT, "benchmark"))
 import report  # noqa: E402
@@ -514,3 +514,22 @@ def test_the_measuring_tools_refuse_bad_input_in_one_line(tmp_path, tool, args, 
     lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
     assert proc.returncode != 0 and said in lines[-1] and "Traceback" not in proc.stderr, (tool, proc.stderr)
     assert not (tmp_path / "runs").exists()
+
+
+def test_the_checkpoint_readers_refuse_another_scripts_or_tasks_checkpoint_and_a_model_in_one_line(tmp_path):
+    """Each tool reads the checkpoints of the scripts (and task) it measures: a ppo.py Hopper run's checkpoint.pt is
+    another script's for the FA-OPD and DRAIL tools and another task's for the Maze2d one; its .cleanrl_model is
+    no checkpoint at all."""
+    proc = run_script("ppo.py", *TINY, "--total-timesteps", "128", "--eval-every", "0", "--save-model", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (run,) = run_dirs(tmp_path)
+    checkpoint, model = os.path.join(run, "checkpoint.pt"), os.path.join(run, "ppo.cleanrl_model")
+    for tool, path, said in (("action_noise.py", checkpoint, "was written by ppo.py; pass a checkpoint of faopd_ppo.py"),
+                             ("ad_target_error.py", checkpoint, "was written by ppo.py; pass a checkpoint of faopd_ppo.py"),
+                             ("drail_reward_noise.py", checkpoint, "was written by ppo.py; pass a checkpoint of drail"),
+                             ("maze_failures.py", checkpoint, "is a run on Hopper-v5; pass one on faopd_envs:Maze2d-v0"),
+                             ("action_noise.py", model, "holds no sha256")):
+        proc = subprocess.run([sys.executable, os.path.join(ROOT, "benchmark", tool), path], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=120)
+        lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
+        assert proc.returncode != 0 and said in lines[-1] and "Traceback" not in proc.stderr, (tool, proc.stderr)
