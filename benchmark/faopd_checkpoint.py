@@ -53,10 +53,9 @@ def task_env(env_id, env_kwargs="{}"):
 
 
 def at_least_one(parser, name, value):
-    """`value` of the flag `name` if ≥ 1, else argparse's own one-line usage error."""
+    """argparse's own one-line usage error unless the flag `name`'s `value` is ≥ 1."""
     if value < 1:
         parser.error(f"{name} is {value}; it must be ≥ 1")
-    return value
 
 
 def read_torch_file(parser, flag, path, keys):

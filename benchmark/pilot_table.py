@@ -8,8 +8,8 @@ import os
 import sys
 
 if len(sys.argv) != 2 or not os.path.isfile(os.path.join(sys.argv[1], "commands.txt")):
-    sys.exit(f"usage: python benchmark/pilot_table.py <study folder>; it must hold commands.txt (lines `name | flags`) "
-             f"and each pilot's <name>/eval.csv{'' if len(sys.argv) != 2 else f', and {sys.argv[1]!r} has none'}")
+    sys.exit("usage: python benchmark/pilot_table.py <study folder>; it must hold commands.txt (lines `name | flags`) "
+             "and each pilot's <name>/eval.csv")
 study = sys.argv[1]
 print("| pilot | flags | steps run | best eval return | last eval return (step) |")
 print("|---|---|---|---|---|")

@@ -480,6 +480,13 @@ def test_the_fm_heads_have_the_papers_number_only_on_the_learned_reward():
     assert "the flow-matching heads: its controlled policy-head comparison on Maze2d" in table
 
 
+def assert_refused_in_one_line(tool, *args, cwd, said="error: "):
+    """benchmark/`tool` with `args` from `cwd` fails, its last line of stderr holding `said`, with no traceback."""
+    proc = run_script(os.path.join("benchmark", tool), *args, cwd=cwd, timeout=120)
+    lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
+    assert proc.returncode != 0 and said in lines[-1] and "Traceback" not in proc.stderr, (tool, args, proc.stderr)
+
+
 @pytest.mark.parametrize("tool", ["action_noise.py", "ad_target_error.py", "normaliser_swap.py",
                                   "drail_reward_noise.py"])
 def test_the_checkpoint_readers_refuse_what_is_no_checkpoint_in_one_line(tmp_path, tool):
@@ -487,10 +494,7 @@ def test_the_checkpoint_readers_refuse_what_is_no_checkpoint_in_one_line(tmp_pat
     (tmp_path / "notes.txt").write_text("not a checkpoint")
     (tmp_path / "empty_run").mkdir()
     for path in ("notes.txt", "empty_run"):
-        proc = run_script(os.path.join("benchmark", tool), path, cwd=tmp_path, timeout=120)
-        lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
-        assert proc.returncode != 0 and lines[-1].startswith("error: ") and "Traceback" not in proc.stderr, \
-            (tool, path, proc.stderr)
+        assert_refused_in_one_line(tool, path, cwd=tmp_path)
 
 
 @pytest.mark.parametrize("tool, args, said", [
@@ -508,9 +512,7 @@ def test_the_measuring_tools_refuse_bad_input_in_one_line(tmp_path, tool, args, 
     """An unknown env or one without continuous actions, a count below 1, a missing or foreign file, a flag the tool
     does not have: one line that says so, no traceback, no run folder."""
     (tmp_path / "notes.txt").write_text("not a torch file")
-    proc = run_script(os.path.join("benchmark", tool), *args, cwd=tmp_path, timeout=120)
-    lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
-    assert proc.returncode != 0 and said in lines[-1] and "Traceback" not in proc.stderr, (tool, proc.stderr)
+    assert_refused_in_one_line(tool, *args, cwd=tmp_path, said=said)
     assert not (tmp_path / "runs").exists()
 
 
@@ -527,6 +529,4 @@ def test_the_checkpoint_readers_refuse_another_scripts_or_tasks_checkpoint_and_a
                              ("drail_reward_noise.py", checkpoint, "was written by ppo.py; pass a checkpoint of drail"),
                              ("maze_failures.py", checkpoint, "is a run on Hopper-v5; pass one on faopd_envs:Maze2d-v0"),
                              ("action_noise.py", model, "holds no sha256")):
-        proc = run_script(os.path.join("benchmark", tool), path, cwd=tmp_path, timeout=120)
-        lines = [line for line in proc.stderr.strip().splitlines() if line.strip()]
-        assert proc.returncode != 0 and said in lines[-1] and "Traceback" not in proc.stderr, (tool, proc.stderr)
+        assert_refused_in_one_line(tool, path, cwd=tmp_path, said=said)

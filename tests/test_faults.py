@@ -2,19 +2,24 @@
 that do not belong to the run are refused in one line; two processes never write one run; divergence stops
 with the last finite checkpoint. The shared sections make this true of every script; FA-OPD is exercised."""
 
+import builtins
 import csv
+import errno
 import fcntl
 import json
 import os
+import random
 import shutil
 import signal
 import time
+import types
 
 import numpy as np
 import pytest
 import torch
 
-from conftest import FAST, ROOT, TINY, last_line, run_dirs, run_script, write_random_demos
+import ppo
+from conftest import FAST, ROOT, TINY, last_line, run_dirs, run_script, run_script_sections, write_random_demos
 
 FAST_TEACHER = FAST["faopd_ppo.py"]
 MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
@@ -286,12 +291,6 @@ def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint
 def test_a_kill_while_resume_rewrites_eval_csv_loses_no_row(tmp_path):
     """--resume drops the rows written after the checkpoint by writing eval.csv again: cut short there (half the
     text, then Ctrl-C), the file keeps every row it had, and the next --resume drops them as it should."""
-    import builtins
-    import types
-
-    import ppo
-    from conftest import run_script_sections
-
     run_dir = tmp_path / "runs" / "Hopper-v5__ppo__1__1"
     run_dir.mkdir(parents=True)
     rows = "global_step,return_mean\n2048,1.0\n4096,2.0\n6144,3.0\n"  # the last row came after the checkpoint
@@ -334,13 +333,6 @@ def test_a_full_disk_keeps_the_last_checkpoint_leaves_no_partial_file_and_says_s
     `checkpointing` section removes the half-written checkpoint.pt.tmp and keeps checkpoint.pt; the scripts' error
     hook turns that error, and an OSError of a full disk (eval.csv, final.json), into one line. The sections are
     word-for-word the same in every script (test_shared_sections): ppo.py's stand for all."""
-    import errno
-    import random
-    import types
-
-    import ppo
-    from conftest import run_script_sections
-
     (tmp_path / "checkpoint.pt").write_bytes(b"the last good one")
     (tmp_path / "eval.csv").write_text("global_step\n")
     full = RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 1415680 vs 1415568")

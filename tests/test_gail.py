@@ -2,6 +2,7 @@
 penalty; VAIL's dual coefficient; every variant end to end."""
 
 import contextlib
+import importlib
 import json
 import os
 import types
@@ -10,7 +11,7 @@ import pytest
 import torch
 
 import gail_ppo as gp
-from conftest import TINY, run_dirs, run_script, scalar_series
+from conftest import TINY, run_dirs, run_script, run_script_sections, scalar_series
 
 OBS, ACT = 3, 2
 
@@ -219,10 +220,6 @@ def test_unknown_variant(tmp_path, hopper_demo):
 def test_each_discriminator_step_takes_its_own_minibatchs_gradient_and_a_non_finite_loss_stops(script):
     """The `discriminator-step` section as written (GAIL's and DRAIL's): zeroed gradient, backward pass, Adam step,
     in that order, for every minibatch; a NaN loss stops the run (its last checkpoint kept) before any step."""
-    import importlib
-
-    from conftest import run_script_sections
-
     module, calls = importlib.import_module(script[:-3]), []
     optimizer = types.SimpleNamespace(zero_grad=lambda: calls.append("zero_grad"), step=lambda: calls.append("step"))
 
