@@ -515,17 +515,66 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
 ]
 
 
+# --flags: a generated breakage per flag, "--X ignored": every read of `args.X` (outside the flag checks, which
+# test_bad_input.py covers) becomes `Args.X`, the default, in every script that reads it; it runs against the tests
+# that name the flag (a test that leaves it at its default cannot see it ignored).
+FLAG_SCRIPTS = ["ppo.py", "faopd_ppo.py", "gail_ppo.py", "drail_ppo.py", "fm_ppo.py", "fpo.py", "bc_flow.py",
+                "bc_diffusion.py", "collect_experts.py"]
+NOT_FLAG_READS = ("check_", "load_checkpoint", "flags_given", "load_for_evaluation")  # functions left as written
+PLUMBING = {"track", "wandb_project_name", "wandb_entity", "eval_checkpoint", "resume", "num_threads",
+            "torch_deterministic", "batch_size", "minibatch_size", "num_iterations"}  # CleanRL's, or computed
+NOT_FLAG_TESTS = {"tests/test_bad_input.py", "tests/test_shared_sections.py", "tests/test_install.py"}
+
+
+def flag_breakages(names=()):
+    """[(flag, {script: broken text}, tests)], one per Args field of FLAG_SCRIPTS (or of `names`) read anywhere."""
+    import ast
+    import re
+    fields, broken = set(), {}
+    for script in FLAG_SCRIPTS:
+        text = open(os.path.join(REPO, script)).read()
+        tree = ast.parse(text)
+        skipped = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ClassDef) and node.name == "Args":
+                fields |= {s.target.id for s in node.body if isinstance(s, ast.AnnAssign)}
+            if isinstance(node, ast.FunctionDef) and node.name.startswith(NOT_FLAG_READS):
+                skipped |= set(range(node.lineno, node.end_lineno + 1))
+        broken[script] = (text, skipped)
+    out = []
+    for flag in sorted((set(names) or fields) - PLUMBING):
+        read = re.compile(rf"\bargs\.{flag}\b(?!\s*=[^=])")  # a read, not an assignment
+        scripts = {}
+        for script, (text, skipped) in broken.items():
+            lines = text.splitlines(keepends=True)
+            changed = [read.sub(f"Args.{flag}", line) if i + 1 not in skipped else line for i, line in enumerate(lines)]
+            if changed != lines:
+                scripts[script] = "".join(changed)
+        spelled = (f"--{flag.replace('_', '-')}", f"{flag}=", f'"{flag}"', f"'{flag}'")
+        tests = sorted(f"tests/{t}" for t in os.listdir(os.path.join(REPO, "tests")) if t.startswith("test_")
+                       and f"tests/{t}" not in NOT_FLAG_TESTS
+                       and any(s in open(os.path.join(REPO, "tests", t)).read() for s in spelled))
+        out.append((f"--{flag.replace('_', '-')} ignored", scripts, tests))
+    return out
+
+
 def main(argv):
+    flags = argv[:1] == ["--flags"]
+    if flags:  # [(what breaks, {script: its broken text}, tests)]
+        entries = flag_breakages([a for a in argv[1:] if a != "--list"])
+    else:
+        entries = [(name, {s: None for s in SCRIPTS}, tests, (old, new)) for name, old, new, tests in BREAKAGES]
+        entries = [(name, scripts, tests, line) for name, scripts, tests, line in entries]
     if "--list" in argv:
-        for i, (name, _, _, tests) in enumerate(BREAKAGES):
-            print(f"{i:2d} {name}: {' '.join(tests)}")
+        for i, (name, scripts, tests, *_) in enumerate(entries):
+            print(f"{i:2d} {name}: {' '.join(tests)}" + (f" ({' '.join(scripts)})" if flags else ""))
         return 0
     try:
-        only = {int(a) for a in argv}
+        only = set() if flags else {int(a) for a in argv}
     except ValueError:
-        sys.exit("error: pass breakage indices (see --list)")
-    if only - set(range(len(BREAKAGES))):
-        sys.exit(f"error: indices run from 0 to {len(BREAKAGES) - 1} (see --list)")
+        sys.exit("error: pass breakage indices (see --list), or --flags [flag names]")
+    if only - set(range(len(entries))):
+        sys.exit(f"error: indices run from 0 to {len(entries) - 1} (see --list)")
     missed = caught = 0
     with tempfile.TemporaryDirectory() as tmp:
         clone = os.path.join(tmp, "clone")
@@ -533,29 +582,34 @@ def main(argv):
         subprocess.run(["cp", "-r", os.path.join(REPO, "tests"), clone], check=True)  # the working tree's, committed
         for name in SCRIPTS:                                                              # or not
             subprocess.run(["cp", os.path.join(REPO, name), os.path.join(clone, name)], check=True)
-        for i, (name, old, new, tests) in enumerate(BREAKAGES):
+        for i, (name, scripts, tests, *line) in enumerate(entries):
             if only and i not in only:
                 continue
+            saved = {s: open(os.path.join(clone, s)).read() for s in scripts}
+            if line:  # a line as written, replaced in every file that holds it
+                old, new = line[0]
+                broken = {s: text.replace(old, new) for s, text in saved.items() if old in text}
+            else:
+                broken = scripts
             tests = [t for t in tests if t.split("::")[0] == t or t.split("::")[0] not in tests]  # a file holds its tests
-            paths = [os.path.join(clone, s) for s in SCRIPTS if old in open(os.path.join(clone, s)).read()]
-            if not paths:
-                print(f"{i:2d} NO LINE | {name}", flush=True)
+            if not broken or not tests:
+                print(f"{i:2d} {'NO LINE' if not broken else 'NO TEST NAMES IT'} | {name}", flush=True)
+                missed += bool(broken)
                 continue
-            saved = {p: open(p).read() for p in paths}
             start = time.time()
             try:
-                for p in paths:
-                    open(p, "w").write(saved[p].replace(old, new))
+                for s, text in broken.items():
+                    open(os.path.join(clone, s), "w").write(text)
                 proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
                                       cwd=clone, capture_output=True, text=True)  # one process: -x stops at once
             finally:
-                for p in paths:
-                    open(p, "w").write(saved[p])
+                for s in broken:
+                    open(os.path.join(clone, s), "w").write(saved[s])
             summary = proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.stderr.strip()[-200:]
             failed = [line.split(" ")[1] for line in proc.stdout.splitlines() if line.startswith("FAILED")]
             caught += proc.returncode != 0
             missed += proc.returncode == 0
-            print(f"{i:2d} {'CAUGHT' if proc.returncode else 'MISSED'} | {name} | {len(paths)} scripts | {summary} | "
+            print(f"{i:2d} {'CAUGHT' if proc.returncode else 'MISSED'} | {name} | {len(broken)} scripts | {summary} | "
                   f"{failed[:2]} | {time.time() - start:.0f} s", flush=True)
     print(f"caught {caught} of {caught + missed}")
     return 1 if missed else 0

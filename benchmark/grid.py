@@ -12,6 +12,18 @@ GRID_DIR = os.path.join(REPO, "benchmark", "grids")
 OFFLINE_SCRIPTS = ("bc_flow.py", "bc_diffusion.py")  # budgets in gradient steps, not env steps
 
 
+def write_file(path, data):
+    """Write `data` (str or bytes) to `path` through a temporary name: a kill mid-write leaves the old file whole."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "wb" if isinstance(data, bytes) else "w") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
 @dataclass
 class Run:
     run_id: str          # {task}__{algorithm}{override}__seed{N}

@@ -23,7 +23,6 @@ import argparse
 import csv
 import json
 import os
-import shutil
 import sys
 
 import numpy as np
@@ -32,7 +31,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 sys.path.insert(0, REPO)  # faopd_envs, for the random-policy scores of its tasks
-from grid import expand, load_grid, run_state  # noqa: E402
+from grid import expand, load_grid, run_state, write_file  # noqa: E402
 
 # Paper's main table: final success rate or return, and the reference step budgets.
 PAPER = {
@@ -113,17 +112,16 @@ def collect(runs, workdir, out_dir):
         state, folder = run_state(run, workdir)
         if state == "finished":
             os.makedirs(dest, exist_ok=True)
-            for name in ("final.json", "eval.csv"):
-                shutil.copy(os.path.join(folder, name), dest)
+            for name in ("eval.csv", "final.json"):  # final.json last: it marks the compact logs complete
+                write_file(os.path.join(dest, name), open(os.path.join(folder, name), "rb").read())
             has_events = any(f.startswith("events") for f in os.listdir(folder))
             sps = read_sps(folder) if has_events else []
             if has_events:  # the run's training diagnostics, medians over its iterations (diagnostics.py)
                 from diagnostics import summarize
 
-                json.dump(summarize(folder), open(os.path.join(dest, "diagnostics.json"), "w"), indent=1)
+                write_file(os.path.join(dest, "diagnostics.json"), json.dumps(summarize(folder), indent=1))
             if sps:
-                with open(os.path.join(dest, "sps.csv"), "w") as f:
-                    f.write("global_step,sps\n" + "".join(f"{s},{v:.1f}\n" for s, v in sps))
+                write_file(os.path.join(dest, "sps.csv"), "global_step,sps\n" + "".join(f"{s},{v:.1f}\n" for s, v in sps))
         if os.path.exists(os.path.join(dest, "final.json")):
             try:
                 record = load_record(dest)
@@ -199,7 +197,11 @@ def main_table(records, grid):
 def reference_scores(tasks, cache_path, episodes=10):
     """(random, expert) score per task: the expert's from the shipped demonstration metadata, the random
     policy's measured here (uniform actions, `episodes` episodes) and cached."""
-    cache = json.load(open(cache_path)) if os.path.exists(cache_path) else {}
+    try:
+        cache = json.load(open(cache_path)) if os.path.exists(cache_path) else {}
+    except ValueError:  # damaged by hand: it is only a cache, measured again
+        print(f"note: {cache_path} is unreadable; the random policies' scores are measured again", file=sys.stderr)
+        cache = {}
     for task in tasks:
         if task in cache:
             continue
@@ -212,7 +214,7 @@ def reference_scores(tasks, cache_path, episodes=10):
         cache[task] = {"random": random_score(task, metric, episodes), "expert": expert,
                        "expert_from": os.path.relpath(demo, REPO), "random_episodes": episodes}
     os.makedirs(os.path.dirname(cache_path), exist_ok=True)
-    json.dump(cache, open(cache_path, "w"), indent=1)
+    write_file(cache_path, json.dumps(cache, indent=1))
     return cache
 
 
@@ -447,7 +449,7 @@ def write_report(grid, runs, workdir=REPO, update_readme=False):
              "runs.md": runs_table(records)}
     for name, text in parts.items():
         if text:
-            open(os.path.join(out_dir, name), "w").write(text)
+            write_file(os.path.join(out_dir, name), text)
     for task in tasks:
         plot_task(records, task, os.path.join(out_dir, f"curves_{task.replace(':', '_')}.png"))
     finished = f"{len(records)} of {len(runs)} runs finished"
@@ -463,7 +465,7 @@ def write_report(grid, runs, workdir=REPO, update_readme=False):
     report = (f"### Study `{grid.STUDY}` ({finished})\n\nMade by `python benchmark/run.py {grid.STUDY}` "
               f"(grid: benchmark/grids/{grid.STUDY}.py; report only: `python benchmark/report.py {grid.STUDY}`).\n\n"
               + "".join(sections[k] for k in getattr(grid, "REPORT_SECTIONS", sections)))
-    open(os.path.join(out_dir, "report.md"), "w").write(report)
+    write_file(os.path.join(out_dir, "report.md"), report)
     if update_readme:
         replace_readme_block(grid.STUDY, report)
     print(report)
@@ -477,7 +479,7 @@ def replace_readme_block(study, text, readme=os.path.join(REPO, "README.md")):
         raise SystemExit(f"error: README.md has no '{begin}' … '{end}' block; add one where the report goes")
     head, rest = content.split(begin, 1)
     _, tail = rest.split(end, 1)
-    open(readme, "w").write(f"{head}{begin}\n{text}\n{end}{tail}")
+    write_file(readme, f"{head}{begin}\n{text}\n{end}{tail}")
 
 
 if __name__ == "__main__":

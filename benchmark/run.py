@@ -38,7 +38,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from grid import REPO, Run, expand, load_grid, log_rel_of, run_state  # noqa: E402,F401 (Run: for importers)
+from grid import REPO, Run, expand, load_grid, log_rel_of, run_state, write_file  # noqa: E402,F401 (Run: for importers)
 
 COMPACT_OUTPUTS = ("final.json", "eval.csv")          # what a remote run sends back
 ELSEWHERE = "elsewhere"                               # a run another runner holds: skipped, not failed
@@ -155,7 +155,7 @@ def run_ray(runs, address, repo, workdir):
             path = os.path.join(workdir, rel)
             os.makedirs(os.path.dirname(path), exist_ok=True)
             if not os.path.exists(path) or open(path, "rb").read() != data:
-                open(path, "wb").write(data)
+                write_file(path, data)
         codes[run.run_id] = code
         progress.report(run, code, where=host)
     ray.shutdown()

@@ -344,6 +344,34 @@ def test_readme_block_replacement(tmp_path):
         report.replace_readme_block("t", "x", str(readme))
 
 
+def test_a_kill_while_the_report_writes_leaves_the_readme_and_logs_whole(tmp_path, monkeypatch):
+    """Every file the report writes goes to a temporary name first: a write cut short (half the text, then Ctrl-C)
+    leaves the README as it was and no temporary file beside it."""
+    import grid
+    readme = tmp_path / "README.md"
+    readme.write_text("top\n<!-- report:s begin -->\nold\n<!-- report:s end -->\nbottom\n")
+    before = readme.read_text()
+
+    class HalfThenInterrupt:
+        def __init__(self, path, mode):
+            self.file = open(path, mode)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.file.close()
+
+        def write(self, data):
+            self.file.write(data[: len(data) // 2])
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(grid, "open", HalfThenInterrupt, raising=False)
+    with pytest.raises(KeyboardInterrupt):
+        report.replace_readme_block("s", "new table", str(readme))
+    assert readme.read_text() == before and os.listdir(tmp_path) == ["README.md"]
+
+
 def test_sps_ratio_against_the_plain_ppo():
     common = {"task": "Hopper-v5", "wall_s": 60.0, "return_mean": 1.0, "success_rate": 0.0, "global_step": 10}
     records = [dict(common, run_id="ppo", algorithm="ppo-true-reward", sps_median=2000.0),
