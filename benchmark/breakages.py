@@ -12,7 +12,9 @@ A line that no script holds any more is reported as such (the code moved: update
 failed; MISSED that every selected test passed (the rest of the suite may still catch it: run it to be sure).
 """
 
+import ast
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -526,11 +528,32 @@ PLUMBING = {"track", "wandb_project_name", "wandb_entity", "eval_checkpoint", "r
 NOT_FLAG_TESTS = {"tests/test_bad_input.py", "tests/test_shared_sections.py", "tests/test_install.py"}
 
 
+def test_sources():
+    """[(test id, its source with that of the module-level names it uses)] over tests/ less NOT_FLAG_TESTS: a test
+    names a flag if its code, its parametrisation, or a constant or helper of its file spells it."""
+    out = []
+    for name in sorted(os.listdir(os.path.join(REPO, "tests"))):
+        path = f"tests/{name}"
+        if not (name.startswith("test_") and name.endswith(".py")) or path in NOT_FLAG_TESTS:
+            continue
+        text = open(os.path.join(REPO, path)).read()
+        tree = ast.parse(text)
+        constants = {t.id: ast.get_source_segment(text, node) for node in tree.body if isinstance(node, ast.Assign)
+                     for t in node.targets if isinstance(t, ast.Name)}
+        constants.update({node.name: ast.get_source_segment(text, node) for node in tree.body  # its helpers
+                          if isinstance(node, ast.FunctionDef) and not node.name.startswith("test_")})
+        for node in tree.body:
+            if isinstance(node, ast.FunctionDef) and node.name.startswith("test_"):
+                source = "\n".join(ast.get_source_segment(text, d) for d in node.decorator_list)
+                source += ast.get_source_segment(text, node)
+                used = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+                out.append((f"{path}::{node.name}", source + "".join(constants[u] for u in used & set(constants))))
+    return out
+
+
 def flag_breakages(names=()):
     """[(flag, {script: broken text}, tests)], one per Args field of FLAG_SCRIPTS (or of `names`) read anywhere."""
-    import ast
-    import re
-    fields, broken = set(), {}
+    fields, sources = set(), {}
     for script in FLAG_SCRIPTS:
         text = open(os.path.join(REPO, script)).read()
         tree = ast.parse(text)
@@ -540,21 +563,21 @@ def flag_breakages(names=()):
                 fields |= {s.target.id for s in node.body if isinstance(s, ast.AnnAssign)}
             if isinstance(node, ast.FunctionDef) and node.name.startswith(NOT_FLAG_READS):
                 skipped |= set(range(node.lineno, node.end_lineno + 1))
-        broken[script] = (text, skipped)
-    out = []
+        sources[script] = (text, skipped)
+    out, tests_and_sources = [], test_sources()
     for flag in sorted((set(names) or fields) - PLUMBING):
         read = re.compile(rf"\bargs\.{flag}\b(?!\s*=[^=])")  # a read, not an assignment
         scripts = {}
-        for script, (text, skipped) in broken.items():
+        for script, (text, skipped) in sources.items():
             lines = text.splitlines(keepends=True)
             changed = [read.sub(f"Args.{flag}", line) if i + 1 not in skipped else line for i, line in enumerate(lines)]
             if changed != lines:
                 scripts[script] = "".join(changed)
-        spelled = (f"--{flag.replace('_', '-')}", f"{flag}=", f'"{flag}"', f"'{flag}'")
-        tests = sorted(f"tests/{t}" for t in os.listdir(os.path.join(REPO, "tests")) if t.startswith("test_")
-                       and f"tests/{t}" not in NOT_FLAG_TESTS
-                       and any(s in open(os.path.join(REPO, "tests", t)).read() for s in spelled))
-        out.append((f"--{flag.replace('_', '-')} ignored", scripts, tests))
+        dashed = flag.replace("_", "-")
+        exact = (flag,) if "_" in flag else (f"{flag}=", f'"{flag}"', f"'{flag}'")  # `seed` alone is everywhere
+        spelled = (f"--{dashed}", f"--no-{dashed}", *exact)
+        tests = [test for test, source in tests_and_sources if any(s in source for s in spelled)]
+        out.append((f"--{dashed} ignored", scripts, tests))
     return out
 
 

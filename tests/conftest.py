@@ -169,6 +169,12 @@ def scalar_series(run_dir, tag):
     return [e.value for e in acc.Scalars(tag)] if tag in acc.Tags()["scalars"] else []
 
 
+def adam_eps_of(run_dir):
+    """The Adam ε of every parameter group of the student's optimiser, from the run's checkpoint."""
+    state = torch.load(os.path.join(run_dir, "checkpoint.pt"), weights_only=False)
+    return {group["eps"] for group in state["optimizer"]["param_groups"]}
+
+
 def last_line(text):
     lines = [l for l in text.strip().splitlines() if l.strip()]
     return lines[-1] if lines else ""

@@ -106,9 +106,11 @@ def test_flow_k_is_the_number_of_euler_steps(fitted):
 def test_end_to_end_save_and_reload(tmp_path, hopper_demo, script):
     extra = ["--deterministic"] if script == "bc_flow.py" else ["--num-diffusion-steps", "20"]
     proc = run_script(script, "--env-id", "Hopper-v5", "--demo-path", hopper_demo, "--num-gradient-steps", "2000",
-                      "--eval-every", "1000", "--eval-episodes", "2", "--save-model", *extra,
+                      "--eval-every", "1000", "--eval-episodes", "2", "--save-model", "--cuda", *extra,
                       cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+    if not torch.cuda.is_available():  # --cuda is read: without a GPU it says so, and runs on the CPU
+        assert "--cuda: no CUDA device is available; running on the CPU" in proc.stdout
     (run_dir,) = run_dirs(tmp_path)
     name = script[:-3]
     assert os.path.basename(run_dir).startswith(f"Hopper-v5__{name}__1__")

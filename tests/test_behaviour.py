@@ -12,18 +12,23 @@ import torch
 
 import ppo
 
-from conftest import FAST, TINY, last_line, run_dirs, run_script, scalar_series
+from conftest import FAST, TINY, adam_eps_of, last_line, run_dirs, run_script, scalar_series
 
 
 @pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py", "fpo.py"])
 def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, script):
     """The task's true reward is 0 everywhere; the learned one (offset: r ≥ 0) is not. PPO's value targets (its
-    returns) are far from 0, so its critic's loss is large, only if they were made from the learned reward."""
+    returns) are far from 0, so its critic's loss is large, only if they were made from the learned reward. (On the
+    way: --adam-eps reaches the student's optimiser, and --cuda is read.)"""
     env_id = "fake_envs:ZeroReward-v0"
     proc = run_script(script, "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY, *FAST[script],
-                      "--total-timesteps", "512", "--eval-every", "0", cwd=tmp_path)
+                      "--total-timesteps", "512", "--eval-every", "0", "--adam-eps", "1e-7",
+                      *([] if script == "gail_ppo.py" else ["--cuda"]), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+    if script != "gail_ppo.py" and not torch.cuda.is_available():  # --cuda is read: without a GPU it says so
+        assert "--cuda: no CUDA device is available; running on the CPU" in proc.stdout
     (folder,) = run_dirs(tmp_path)
+    assert adam_eps_of(folder) == {1e-7}
     assert max(scalar_series(folder, "charts/episodic_return")) == 0.0  # the true reward, for the record
     assert min(scalar_series(folder, "teacher/reward_mean")) > 0.5
     assert min(scalar_series(folder, "losses/value_loss")) > 1.0
@@ -201,3 +206,29 @@ def test_evaluations_leave_training_as_it_was(tmp_path, hopper_demo, script):
         model = os.path.join(run_dir, f"{script[:-3]}.cleanrl_model")
         weights.append(torch.load(model, weights_only=False)[key])
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+
+
+NETWORK_SIZES = [  # (script, how its network is built from Args, the size flags it takes)
+    ("faopd_ppo.py", lambda m, a: m.Teacher(5, a), "time_embed_dim label_repeat discrim_depth discrim_num_unit"),
+    ("gail_ppo.py", lambda m, a: m.Discriminator(3, 2, a), "vail_z_dim disc_hidden_size"),
+    ("drail_ppo.py", lambda m, a: m.DiffusionDiscriminator(5, a), "time_embed_dim disc_hidden_size disc_depth"),
+    ("fm_ppo.py", lambda m, a: m.FlowAgent(3, 2, a), "policy_time_embed_dim depth hidden_size"),
+    ("fpo.py", lambda m, a: m.FlowAgent(3, 2, a), "policy_time_embed_dim depth hidden_size"),
+    ("bc_flow.py", lambda m, a: m.FlowPolicy(3, 2, a), "time_embed_dim depth hidden_size"),
+    ("bc_diffusion.py", lambda m, a: m.DiffusionPolicy(3, 2, a), "time_embed_dim depth hidden_size"),
+]
+
+
+@pytest.mark.parametrize("script,build,flags", NETWORK_SIZES, ids=[n[0] for n in NETWORK_SIZES])
+def test_each_size_flag_shapes_its_network(script, build, flags):
+    """A size flag two above its default changes the shapes of the network it names (gail: the VAIL one)."""
+    import importlib
+    module = importlib.import_module(script[:-3])
+    base = {"variant": "vail"} if script == "gail_ppo.py" else {}
+
+    def shapes(**sizes):
+        return [tuple(p.shape) for p in build(module, module.Args(**base, **sizes)).state_dict().values()]
+
+    for flag in flags.split():
+        default = module.Args.__dataclass_fields__[flag].default
+        assert shapes(**{flag: default + 2}) != shapes(), flag

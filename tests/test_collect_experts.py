@@ -77,6 +77,7 @@ def test_ppo_expert_writes_demonstrations(tmp_path):
                       "--demo-dir", "closest", "--no-write-pool", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert load(str(tmp_path / "closest" / "Hopper-v5.npz"))["rewards"].sum() == pytest.approx(target, abs=1e-3)
+    assert os.listdir(tmp_path / "closest") == ["Hopper-v5.npz"]  # --no-write-pool: no pool beside it
     # A second collection re-rolls the expert deterministically: the same first trajectory again.
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--expert", best, "--num-demo-episodes", "1",
                       "--demo-min-length", "0", "--demo-dir", "again", cwd=tmp_path)
@@ -219,6 +220,23 @@ def test_planner_experts_write_demonstrations(tmp_path, env_id, planner, extra):
     assert cut["num_transitions"] == 30
     if planner != "mppi":  # the scripted experts succeed every time
         assert default["success_rate"] == 1.0 and default["expert_eval_success_rate"] == 1.0
+
+
+def test_demo_name_writes_the_pool_alone_under_that_name(tmp_path):
+    """--demo-name cov --demo-env-kwargs '{"coverage": 0.25}' (the Maze2d coverage sets): the demonstrations are
+    rolled out with those kwargs (the metadata says so) and go to {env}_cov.npz alone, not to the default file every
+    script loads. --demo-min-length 400, the time limit, keeps none of the planner's episodes (it reaches the goal
+    sooner): a one-line error, and nothing written."""
+    maze = ["collect_experts.py", "--env-id", "faopd_envs:Maze2d-v0", "--planner", "maze-planner", "--eval-episodes",
+            "1", "--num-demo-episodes", "2"]
+    proc = run_script(*maze, "--demo-name", "cov", "--demo-env-kwargs", '{"coverage": 0.25}', cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert os.listdir(tmp_path / "demos") == ["faopd_envs_Maze2d-v0_cov.npz"]
+    meta = check_demo_file(str(tmp_path / "demos" / "faopd_envs_Maze2d-v0_cov.npz"))
+    assert meta["num_trajectories"] == 2 and meta["env_kwargs"] == {"coverage": 0.25} and meta["eval_env_kwargs"] == {}
+    proc = run_script(*maze, "--demo-min-length", "400", "--demo-dir", "none", cwd=tmp_path)
+    assert proc.returncode != 0 and "of 2, 0 last --demo-min-length 400 steps" in proc.stderr, proc.stderr
+    assert not (tmp_path / "none").exists()
 
 
 def test_demo_success_only_keeps_no_failed_episode(tmp_path):

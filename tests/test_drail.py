@@ -60,6 +60,9 @@ def test_noise_schedules():
         assert ab.shape == (1000,) and (ab[1:] < ab[:-1]).all()
         assert ab[0] > 0.999 and ab[-1] < 1e-3
     assert (cosine > 0.1).float().mean() > 0.75 and (linear > 0.1).float().mean() < 0.5
+    # The linear one's β range is --beta-start … --beta-end: ᾱ_0 = 1 − β_start, ᾱ_{T−1} = Π (1 − β_j) by hand.
+    short = dr.ddpm_alpha_bars(dr.Args(beta_schedule="linear", diffusion_steps=3, beta_start=0.1, beta_end=0.3))
+    assert torch.allclose(short, torch.tensor([0.9, 0.9 * 0.8, 0.9 * 0.8 * 0.7]))
 
 
 def test_conditioning_reaches_every_layer_only_when_asked():

@@ -111,6 +111,11 @@ def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
     torch.manual_seed(4)
     loss_fm, _ = fa.teacher_loss(teacher, xe, xa, args, state_dim=2, fit_conditional=False)
     assert torch.allclose(loss_fm - loss, d1e.mean(), rtol=1e-4)
+    args.agent_loss_rate = 0.5  # the c=1 flow-matching loss on agent pairs too, at its own weight
+    torch.manual_seed(4)
+    loss_agent, _ = fa.teacher_loss(teacher, xe, xa, args, state_dim=2, fit_conditional=False)
+    assert torch.allclose(loss_agent - loss_fm, 0.5 * d1a.mean(), rtol=1e-4)
+    args.agent_loss_rate = 0.0
     # The conditional sampler's flow of a | s adds its own term on expert pairs: by hand, the action part on its
     # straight path with the state clean (t_s = 1), scored on the action coordinates only.
     torch.manual_seed(4)
@@ -388,3 +393,35 @@ def test_the_teacher_update_passes_over_the_pairs_reshuffled_after_each_pass():
         passes = [sum((seen[5 * p + j][side] for j in range(5)), []) for p in range(3)]
         assert all(sorted(order) == sorted(ids) for order in passes), "a pass misses or repeats pairs"
         assert len({tuple(order) for order in passes}) == 3, "the passes repeat an order"
+
+
+class LabelBlindTeacher(torch.nn.Module):
+    """A velocity field that ignores the label c (and records how many rows each pass takes)."""
+
+    def __init__(self):
+        super().__init__()
+        self.layer = torch.nn.Linear(3, 3)
+        self.rows = []
+
+    def forward(self, x_t, t, c, t_state=None):
+        self.rows.append(len(x_t))
+        return self.layer(x_t) * t[:, None]
+
+
+def test_the_reward_pass_takes_chunks_of_chunk_size_rows_and_common_draws_for_both_labels():
+    """estimate_dist_chunked, with the reward's flags: no teacher pass exceeds --chunk-size rows (S samples × 2
+    labels per state); with --common-random-numbers both labels see the same (t, x0) draws, so a label-blind teacher
+    has Dist0 = Dist1 exactly, and without them it does not."""
+    x = torch.randn(50, 3)
+    for crn in (True, False):
+        torch.manual_seed(0)
+        teacher = LabelBlindTeacher()
+        args = small_args(num_samples=4, chunk_size=16, common_random_numbers=crn)
+        dist0, dist1 = fa.estimate_dist_chunked(teacher, x, args)
+        assert max(teacher.rows) <= 16 and sum(teacher.rows) == 50 * 4 * 2
+        assert torch.equal(dist0, dist1) == crn
+    # The teacher's loss draws them likewise: with common draws D = 1/2 for every pair, so the BCE is 2 log 2.
+    for crn in (True, False):
+        args = small_args(train_num_samples=1, expert_loss_rate=0.0, common_random_numbers=crn)
+        _, stats = fa.teacher_loss(LabelBlindTeacher(), x[:25], x[25:], args, state_dim=2, fit_conditional=False)
+        assert (abs(stats["bce"] - 2 * torch.log(torch.tensor(2.0)).item()) < 1e-6) == crn

@@ -169,16 +169,19 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
 
 
 def test_observation_statistics_freeze_after_their_fraction_of_the_budget(tmp_path, hopper_demo):
-    """--norm-obs-until f: the running statistics count the expert states and the visits of the first f of the
-    budget, none after."""
+    """--norm-obs-until f: the running statistics count the expert states (unless --no-norm-init-from-demos) and the
+    visits of the first f of the budget, none after."""
     counts = {}
-    for until in ("1.0", "0.5"):
-        run_dir = hopper_run(tmp_path, until, hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "512",
-                             "--eval-every", "0", "--eval-episodes", "1", "--save-model", "--norm-obs-until", until)
+    for name, flags in (("1.0", []), ("0.5", []), ("no-demos", ["--no-norm-init-from-demos"])):
+        until = "1.0" if name == "no-demos" else name
+        run_dir = hopper_run(tmp_path, name, hopper_demo, *TINY, *FAST_TEACHER, "--total-timesteps", "512",
+                             "--eval-every", "0", "--eval-episodes", "1", "--save-model", "--norm-obs-until", until,
+                             *flags)
         state = torch.load(os.path.join(run_dir, "faopd_ppo.cleanrl_model"), weights_only=False)["agent"]
-        counts[until] = state["obs_rms.count"].item()
+        counts[name] = state["obs_rms.count"].item()
     num_demo = len(np.load(hopper_demo)["observations"])
     assert abs(counts["1.0"] - (num_demo + 512)) < 1e-3 and abs(counts["0.5"] - (num_demo + 256)) < 1e-3, counts
+    assert abs(counts["no-demos"] - 512) < 1e-3, counts
 
 
 def test_a_linear_beta_schedule_falls_to_zero_and_changes_the_student(tmp_path, hopper_demo):

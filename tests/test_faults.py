@@ -19,7 +19,7 @@ import pytest
 import torch
 
 import ppo
-from conftest import FAST, ROOT, TINY, last_line, run_dirs, run_script, run_script_sections, write_random_demos
+from conftest import FAST, ROOT, TINY, adam_eps_of, last_line, run_dirs, run_script, run_script_sections, write_random_demos
 
 FAST_TEACHER = FAST["faopd_ppo.py"]
 MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
@@ -148,13 +148,15 @@ def check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, script, extra):
     """Killed in its final evaluation, a run finishes bit-exactly as the uninterrupted run did: the same weights,
     optimiser, random state and evaluation rows. Killed mid-run (where resume is not bit-exact: the envs start new
     episodes), its optimiser goes on: Adam's step count is the uninterrupted run's."""
+    # 6 iterations of 2 × 10 Adam steps (its ε not the default's); a return normaliser
     args = ["--env-id", "faopd_envs:Maze2d-v0", *extra, "--num-envs", "2", "--num-steps", "64", "--num-minibatches",
             "2", "--update-epochs", "10", "--hidden-size", "64", "--eval-episodes", "4", "--eval-every", "512",
-            "--total-timesteps", "768", "--reward-norm"]  # 6 iterations of 2 × 10 Adam steps; a return normaliser
+            "--total-timesteps", "768", "--reward-norm", "--adam-eps", "1e-7"]
     (tmp_path / "whole").mkdir()
     whole = run_script(script, *args, cwd=tmp_path / "whole")
     assert whole.returncode == 0, whole.stderr
     (whole_dir,) = run_dirs(tmp_path / "whole")
+    assert adam_eps_of(whole_dir) == {1e-7}
     a = torch.load(os.path.join(whole_dir, "checkpoint.pt"), weights_only=False)
     for case, ready in (("final", lambda state, _: state["iteration"] == 6 and not state["finished"]),
                         ("mid", lambda state, _: 2 <= state["iteration"] < 5)):

@@ -18,11 +18,11 @@ def tiny_agent(**overrides):
 
 def test_flow_losses_match_a_hand_computation():
     torch.manual_seed(0)
-    agent, args = tiny_agent()
+    agent, args = tiny_agent(fpo_num_pairs=3)
     s, a = torch.randn(4, 3), torch.randn(4, 2)
     taus, noises = fpo.draw_pairs(4, args, 2)
     losses = fpo.flow_losses(agent, s, a, taus, noises)
-    assert losses.shape == (4, args.fpo_num_pairs)
+    assert losses.shape == (4, 3)  # N = --fpo-num-pairs (τ, ε) pairs per transition
     for b in range(4):
         for i in range(args.fpo_num_pairs):
             tau, eps = taus[b, i], noises[b, i]
