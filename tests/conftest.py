@@ -169,10 +169,11 @@ def scalar_series(run_dir, tag):
     return [e.value for e in acc.Scalars(tag)] if tag in acc.Tags()["scalars"] else []
 
 
-def adam_eps_of(run_dir):
-    """The Adam ε of every parameter group of the student's optimiser, from the run's checkpoint."""
+def optimiser_settings(run_dir, key="optimizer", setting="eps"):
+    """A setting (Adam's ε, the learning rate) of every parameter group of one of the run's optimisers (the
+    student's; or the teacher's, the discriminator's), from its checkpoint."""
     state = torch.load(os.path.join(run_dir, "checkpoint.pt"), weights_only=False)
-    return {group["eps"] for group in state["optimizer"]["param_groups"]}
+    return {group[setting] for group in state[key]["param_groups"]}
 
 
 def last_line(text):

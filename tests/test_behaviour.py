@@ -12,23 +12,25 @@ import torch
 
 import ppo
 
-from conftest import FAST, TINY, adam_eps_of, last_line, run_dirs, run_script, scalar_series
+from conftest import FAST, TINY, optimiser_settings, last_line, run_dirs, run_script, scalar_series
 
 
 @pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py", "fpo.py"])
 def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, script):
     """The task's true reward is 0 everywhere; the learned one (offset: r ≥ 0) is not. PPO's value targets (its
     returns) are far from 0, so its critic's loss is large, only if they were made from the learned reward. (On the
-    way: --adam-eps reaches the student's optimiser, and --cuda is read.)"""
+    way: --adam-eps and --disc-lr reach the student's and the teacher's optimisers, and --cuda is read.)"""
     env_id = "fake_envs:ZeroReward-v0"
     proc = run_script(script, "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY, *FAST[script],
-                      "--total-timesteps", "512", "--eval-every", "0", "--adam-eps", "1e-7",
+                      "--total-timesteps", "512", "--eval-every", "0", "--adam-eps", "1e-7", "--disc-lr", "2e-3",
                       *([] if script == "gail_ppo.py" else ["--cuda"]), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     if script != "gail_ppo.py" and not torch.cuda.is_available():  # --cuda is read: without a GPU it says so
         assert "--cuda: no CUDA device is available; running on the CPU" in proc.stdout
     (folder,) = run_dirs(tmp_path)
-    assert adam_eps_of(folder) == {1e-7}
+    assert optimiser_settings(folder) == {1e-7}
+    teacher = "disc_optimizer" if script in ("gail_ppo.py", "drail_ppo.py") else "teacher_optimizer"
+    assert optimiser_settings(folder, teacher, "lr") == {2e-3}
     assert max(scalar_series(folder, "charts/episodic_return")) == 0.0  # the true reward, for the record
     assert min(scalar_series(folder, "teacher/reward_mean")) > 0.5
     assert min(scalar_series(folder, "losses/value_loss")) > 1.0
@@ -232,3 +234,14 @@ def test_each_size_flag_shapes_its_network(script, build, flags):
     for flag in flags.split():
         default = module.Args.__dataclass_fields__[flag].default
         assert shapes(**{flag: default + 2}) != shapes(), flag
+
+
+def test_env_kwargs_reach_the_env(tmp_path):
+    """--env-kwargs '{"max_episode_steps": 7}' cuts Hopper's episodes at 7 steps, in training and evaluation."""
+    proc = run_script("ppo.py", *TINY, "--total-timesteps", "128", "--eval-every", "0", "--env-kwargs",
+                      '{"max_episode_steps": 7}', cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (folder,) = run_dirs(tmp_path)
+    assert set(scalar_series(folder, "charts/episodic_length")) == {7.0}
+    (row,) = csv.DictReader(open(os.path.join(folder, "eval.csv")))
+    assert float(row["length_mean"]) == 7.0

@@ -84,6 +84,13 @@ def test_ppo_expert_writes_demonstrations(tmp_path):
     assert proc.returncode == 0, proc.stderr
     again = load(str(tmp_path / "again" / "Hopper-v5.npz"))
     assert np.array_equal(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5.npz"))["actions"])
+    # --expert-action-noise σ: a sub-optimal demonstrator from the same expert (its actions differ, the metadata says σ)
+    proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--expert", best, "--num-demo-episodes", "1",
+                      "--demo-min-length", "0", "--demo-dir", "noisy", "--expert-action-noise", "0.3", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    noisy = load(str(tmp_path / "noisy" / "Hopper-v5.npz"))
+    assert json.loads(str(noisy["metadata"]))["expert_action_noise"] == 0.3
+    assert not np.allclose(noisy["actions"][:5], again["actions"][:5], atol=0.05)
 
 
 def test_the_shipped_hopper_demonstration_regenerates(tmp_path):

@@ -19,7 +19,7 @@ import pytest
 import torch
 
 import ppo
-from conftest import FAST, ROOT, TINY, adam_eps_of, last_line, run_dirs, run_script, run_script_sections, write_random_demos
+from conftest import FAST, ROOT, TINY, optimiser_settings, last_line, run_dirs, run_script, run_script_sections, write_random_demos
 
 FAST_TEACHER = FAST["faopd_ppo.py"]
 MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
@@ -156,7 +156,7 @@ def check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, script, extra):
     whole = run_script(script, *args, cwd=tmp_path / "whole")
     assert whole.returncode == 0, whole.stderr
     (whole_dir,) = run_dirs(tmp_path / "whole")
-    assert adam_eps_of(whole_dir) == {1e-7}
+    assert optimiser_settings(whole_dir) == {1e-7}
     a = torch.load(os.path.join(whole_dir, "checkpoint.pt"), weights_only=False)
     for case, ready in (("final", lambda state, _: state["iteration"] == 6 and not state["finished"]),
                         ("mid", lambda state, _: 2 <= state["iteration"] < 5)):
