@@ -4,9 +4,10 @@ line (as written, in every file of SCRIPTS that holds it, so the shared sections
 tests can catch it) in a temporary clone of this checkout, runs its tests with pytest -x in one process (so the
 first failure ends it), and reverts it.
 
-    python benchmark/breakages.py                 # all 121, about two and a half hours (a MISSED one runs all its tests)
+    python benchmark/breakages.py                 # all 128, about two and a half hours (a MISSED one runs all its tests)
     python benchmark/breakages.py 3 17            # by index
     python benchmark/breakages.py --list
+    python benchmark/breakages.py --flags [names]  # a generated "--X ignored" per flag (all: about an hour and a half)
 
 A line that no script holds any more is reported as such (the code moved: update its entry). CAUGHT means a test
 failed; MISSED that every selected test passed (the rest of the suite may still catch it: run it to be sure).
@@ -514,6 +515,35 @@ BREAKAGES = [  # (what breaks, the line as written, the line broken, the tests t
      '                    disc_optimizer.zero_grad()\n',
      '',
      ['tests/test_gail.py', 'tests/test_drail.py']),
+    # round 7 (2026-12-24): the resume plumbing, line by line
+    ('a checkpoint only at the start, never per iteration',
+     '        save_checkpoint(iteration)  # every iteration: cheap (≈1 MB), and an interruption loses at most one',
+     '        pass',
+     ['tests/test_faults.py']),
+    ('the wall-clock starts again at 0 on resume',
+     'previous_wall_s = resume_state["wall_s"] if resume_state else 0.0  # wall-clock before this process',
+     'previous_wall_s = 0.0',
+     ['tests/test_faults.py']),
+    ('resume restarts the step counter',
+     'global_step, start_iteration = resume_state["global_step"], resume_state["iteration"] + 1',
+     'global_step, start_iteration = 0, resume_state["iteration"] + 1',
+     ['tests/test_faults.py']),
+    ('SIGTERM not caught (no clean exit, no one-line message)',
+     '    signal.signal(signal.SIGTERM, on_signal)\n',
+     '',
+     ['tests/test_faults.py', 'tests/test_benchmark_runner.py']),
+    ('resume forgets the torch RNG',
+     '        torch.set_rng_state(resume_state["rng"]["torch"])\n',
+     '',
+     ['tests/test_faults.py', 'tests/test_fm_ppo.py']),
+    ('no checkpoint before the first iteration',
+     '        save_checkpoint(0)  # so that a failure in the first iteration still leaves a good checkpoint',
+     '        pass',
+     ['tests/test_faults.py', 'tests/test_bad_input.py']),
+    ("resume drops the teacher's optimiser state",
+     '        teacher_optimizer.load_state_dict(resume_state["teacher_optimizer"])\n',
+     '',
+     ['tests/test_faults.py', 'tests/test_faopd_run.py', 'tests/test_fpo.py']),
 ]
 
 

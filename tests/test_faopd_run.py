@@ -143,7 +143,8 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
                         "teacher-steps": [*teacher[:-1], "2"],  # --ad-teacher-steps 2, not 5
                         "sample": teacher + ["--ad-action", "sample"], "sum": teacher + ["--ad-reduction", "sum"],
                         "student": student, "both": ["--ad-states", "both", "--fm-num-steps", "5"],
-                        "inpaint": student + ["--ad-sampler", "inpaint"]}.items():
+                        "inpaint": student + ["--ad-sampler", "inpaint"],
+                        "student-steps": [*student[:-1], "2"]}.items():  # --fm-num-steps 2, not 5
         run_dir = hopper_run(tmp_path, name, hopper_demo, *common, *flags)
         series[name] = [round(v, 6) for v in scalar_series(run_dir, "losses/action_distillation")]
         assert series[name] and np.isfinite(series[name]).all(), name
@@ -152,7 +153,7 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
         # --ad-teacher-pool; per minibatch: 512).
         dropped = scalar_series(run_dir, "teacher/ad_absorbing_fraction")
         kept = scalar_series(run_dir, "teacher/ad_samples_kept")
-        if name in ("student", "both", "inpaint"):
+        if name in ("student", "both", "inpaint", "student-steps"):
             assert not dropped and not kept, name
         else:
             drawn = {"teacher-minibatch": 512, "teacher-pool": 768}.get(name, 1024)
@@ -164,7 +165,7 @@ def test_action_distillation_variants_run_and_differ(tmp_path, hopper_demo):
     for name, values in series.items():
         if name != "default":
             assert values != series["default"], name
-    assert series["both"] != series["student"] and series["inpaint"] != series["student"]
+    assert series["both"] != series["student"] and series["inpaint"] != series["student"] != series["student-steps"]
     assert series["teacher-pool"] != series["teacher-minibatch"]
 
 
