@@ -18,8 +18,10 @@ import numpy as np
 import pytest
 import torch
 
+import faopd_ppo
 import ppo
-from conftest import FAST, ROOT, TINY, optimiser_settings, last_line, run_dirs, run_script, run_script_sections, write_random_demos
+from conftest import (FAST, ROOT, TINY, last_line, optimiser_settings, run_dirs, run_script, run_script_sections,
+                      write_random_demos)
 
 FAST_TEACHER = FAST["faopd_ppo.py"]
 MAZE_DEMO = os.path.join(ROOT, "demos", "faopd_envs_Maze2d-v0.npz")
@@ -98,7 +100,8 @@ def test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result(
 def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper_demo):
     """Killed early in a run of eight iterations: while another process holds the run, --resume is refused;
     resumed from another directory with no flag but --resume, the run finishes in its own folder with every evaluation once, the
-    optimiser's step count of an uninterrupted run, and a best model saved after the checkpoint kept."""
+    optimiser's step count of an uninterrupted run, a best model saved after the checkpoint kept, and its
+    wall-clock carried on."""
     args = ["--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST_TEACHER, "--eval-every", "512",
             "--total-timesteps", "1024"]
     folder = kill_when(run_script("faopd_ppo.py", *args, cwd=tmp_path, background=True), tmp_path, lambda state, _: state["iteration"] >= 1)
@@ -116,6 +119,11 @@ def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper
     with open(os.path.join(folder, "eval.csv"), "a") as f:
         f.write("512,-12345.0,0,0,1,0,0,0,1,2,1.0\n")
     torch.save({"score": 1e9}, os.path.join(folder, "best.cleanrl_model"))
+    # The wall-clock the run had spent before the kill goes on from there: here a day, checksummed as the script does.
+    killed["wall_s"] = 86400.0
+    del killed["sha256"]
+    killed["sha256"] = faopd_ppo.state_digest(killed).hexdigest()
+    torch.save(killed, os.path.join(folder, "checkpoint.pt"))
 
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -130,6 +138,8 @@ def test_killed_mid_run_resumes_in_its_own_folder_from_anywhere(tmp_path, hopper
     adam_steps = {int(s["step"]) for s in final_state["optimizer"]["state"].values()}
     assert adam_steps == {8 * 2 * 1}  # iterations × minibatches × epochs: the optimiser went on, not afresh
     assert torch.load(os.path.join(folder, "best.cleanrl_model"), weights_only=False)["score"] == 1e9
+    final = json.load(open(os.path.join(folder, "final.json")))
+    assert 86400 < final["wall_s"] < 86400 + 600 and all(float(r["wall_s"]) > 86400 for r in rows)
 
 
 LEARNED_REWARD = ["--demo-path", MAZE_DEMO]
