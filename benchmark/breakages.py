@@ -594,6 +594,10 @@ def flag_breakages(names=()):
             if isinstance(node, ast.FunctionDef) and node.name.startswith(NOT_FLAG_READS):
                 skipped |= set(range(node.lineno, node.end_lineno + 1))
         sources[script] = (text, skipped)
+    unknown = sorted(set(names) - fields)
+    if unknown:
+        sys.exit(f"error: --flags takes flag names as the scripts' Args spell them (e.g. clip_coef); "
+                 f"{unknown[0]!r} is none")
     out, tests_and_sources = [], test_sources()
     for flag in sorted((set(names) or fields) - PLUMBING):
         read = re.compile(rf"\bargs\.{flag}\b(?!\s*=[^=])")  # a read, not an assignment
@@ -617,7 +621,6 @@ def main(argv):
         entries = flag_breakages([a for a in argv[1:] if a != "--list"])
     else:
         entries = [(name, {s: None for s in SCRIPTS}, tests, (old, new)) for name, old, new, tests in BREAKAGES]
-        entries = [(name, scripts, tests, line) for name, scripts, tests, line in entries]
     if "--list" in argv:
         for i, (name, scripts, tests, *_) in enumerate(entries):
             print(f"{i:2d} {name}: {' '.join(tests)}" + (f" ({' '.join(scripts)})" if flags else ""))
