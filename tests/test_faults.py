@@ -80,10 +80,12 @@ def test_killed_during_the_final_evaluation_resumes_to_the_uninterrupted_result(
     for key in ("return_mean", "success_rate", "sampled_return_mean", "sampled_length_mean", "global_step"):
         assert a[key] == b[key], key
     assert without_wall_clock(eval_rows(folder)) == without_wall_clock(eval_rows(whole_dir))
-    # Maze2d's returns are 0 at this budget: compare what the two runs end with, weights and random state.
+    # Maze2d's returns are 0 at this budget: compare what the two runs end with, every state the checkpoint holds
+    # (the student's and the teacher's weights and optimisers, the normalisers, the random state).
     whole_end = torch.load(os.path.join(whole_dir, "checkpoint.pt"), weights_only=False)
     resumed_end = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
-    assert same(whole_end["agent"], resumed_end["agent"]) and same(whole_end["rng"], resumed_end["rng"])
+    for key in sorted(set(whole_end) - {"wall_s", "sps", "sha256", "run_name", "args"}):
+        assert same(whole_end[key], resumed_end[key]), key
     assert [int(r["global_step"]) for r in eval_rows(folder)] == [256, 512]
     # Resumed once more, finished: nothing is redone (the final row was appended a second time before).
     again = run_script("faopd_ppo.py", "--resume", os.path.join(folder, "checkpoint.pt"), cwd=tmp_path / "b")

@@ -68,8 +68,8 @@ def test_fpo_learns_a_contextual_bandit(tmp_path, fake_env_demos):
 
 
 def test_fpo_with_the_learned_reward_resumes_its_teacher(tmp_path, hopper_demo):
-    """--reward fa-opd: the teacher (faopd_ppo.py's) is checkpointed with the policy, and a longer budget resumes
-    both from the finished run."""
+    """--reward fa-opd: the teacher (faopd_ppo.py's) is checkpointed with the policy and its optimiser, and a longer
+    budget resumes them all from the finished run."""
     args = ["--reward", "fa-opd", "--env-id", "Hopper-v5", "--demo-path", hopper_demo, *TINY, *FAST["fpo.py"][2:],
             "--eval-every", "0"]
     assert run_script("fpo.py", *args, "--total-timesteps", "128", cwd=tmp_path).returncode == 0
@@ -82,3 +82,5 @@ def test_fpo_with_the_learned_reward_resumes_its_teacher(tmp_path, hopper_demo):
     second = torch.load(checkpoint, weights_only=False)
     assert second["global_step"] == 256 and any(
         not torch.equal(first["teacher"][k], second["teacher"][k]) for k in first["teacher"])
+    steps = [{int(v["step"]) for v in state["teacher_optimizer"]["state"].values()} for state in (first, second)]
+    assert steps[1] == {2 * n for n in steps[0]}  # its optimiser went on from the checkpoint: two iterations' steps
