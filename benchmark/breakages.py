@@ -610,7 +610,9 @@ def flag_breakages(names=()):
         dashed = flag.replace("_", "-")
         exact = (flag,) if "_" in flag else (f"{flag}=", f'"{flag}"', f"'{flag}'")  # `seed` alone is everywhere
         spelled = (f"--{dashed}", f"--no-{dashed}", *exact)
-        tests = [test for test, source in tests_and_sources if any(s in source for s in spelled)]
+        word = re.compile(rf"[\"' ]{flag}[\"' ]")  # a word of a string that lists flags ("depth hidden_size")
+        tests = [test for test, source in tests_and_sources
+                 if any(s in source for s in spelled) or word.search(source)]
         out.append((f"--{dashed} ignored", scripts, tests))
     return out
 
