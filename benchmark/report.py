@@ -121,7 +121,8 @@ def collect(runs, workdir, out_dir):
 
                 write_file(os.path.join(dest, "diagnostics.json"), json.dumps(summarize(folder), indent=1))
             if sps:
-                write_file(os.path.join(dest, "sps.csv"), "global_step,sps\n" + "".join(f"{s},{v:.1f}\n" for s, v in sps))
+                write_file(os.path.join(dest, "sps.csv"),
+                           "global_step,sps\n" + "".join(f"{s},{v:.1f}\n" for s, v in sps))
         if os.path.exists(os.path.join(dest, "final.json")):
             try:
                 record = load_record(dest)

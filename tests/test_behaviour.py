@@ -1,9 +1,11 @@
 """What the scripts are for, checked from outside: the learned reward is what PPO optimises, the teacher scores
 the executed actions, a termination collects the absorbing reward for ever, a time-limit cut bootstraps, success is
 recorded, each evaluation episode counts to its own end and leaves training as it was, --eval-stochastic deploys the
-sampled actions, every GAIL variant is a different method, and bc_flow's K is the number of Euler steps it takes."""
+sampled actions, every GAIL variant is a different method, bc_flow's K is the number of Euler steps it takes, each
+size flag shapes its network, and --env-kwargs reach the env."""
 
 import csv
+import importlib
 import os
 
 import numpy as np
@@ -12,7 +14,7 @@ import torch
 
 import ppo
 
-from conftest import FAST, TINY, optimiser_settings, last_line, run_dirs, run_script, scalar_series
+from conftest import FAST, TINY, last_line, optimiser_settings, run_dirs, run_script, scalar_series
 
 
 @pytest.mark.parametrize("script", ["faopd_ppo.py", "gail_ppo.py", "drail_ppo.py", "fpo.py"])
@@ -224,7 +226,6 @@ NETWORK_SIZES = [  # (script, how its network is built from Args, the size flags
 @pytest.mark.parametrize("script,build,flags", NETWORK_SIZES, ids=[n[0] for n in NETWORK_SIZES])
 def test_each_size_flag_shapes_its_network(script, build, flags):
     """A size flag two above its default changes the shapes of the network it names (gail: the VAIL one)."""
-    import importlib
     module = importlib.import_module(script[:-3])
     base = {"variant": "vail"} if script == "gail_ppo.py" else {}
 

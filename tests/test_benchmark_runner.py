@@ -21,6 +21,7 @@ import pytest
 from conftest import ROOT, TINY, run_dirs, run_script
 
 sys.path.insert(0, os.path.join(ROOT, "benchmark"))
+import grid as grid_module  # noqa: E402 (tests below name their grids `grid`)
 import report  # noqa: E402
 import run as runner  # noqa: E402
 
@@ -347,7 +348,6 @@ def test_readme_block_replacement(tmp_path):
 def test_a_kill_while_the_report_writes_leaves_the_readme_and_logs_whole(tmp_path, monkeypatch):
     """Every file the report writes goes to a temporary name first: a write cut short (half the text, then Ctrl-C)
     leaves the README as it was and no temporary file beside it."""
-    import grid
     readme = tmp_path / "README.md"
     readme.write_text("top\n<!-- report:s begin -->\nold\n<!-- report:s end -->\nbottom\n")
     before = readme.read_text()
@@ -366,7 +366,7 @@ def test_a_kill_while_the_report_writes_leaves_the_readme_and_logs_whole(tmp_pat
             self.file.write(data[: len(data) // 2])
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(grid, "open", HalfThenInterrupt, raising=False)
+    monkeypatch.setattr(grid_module, "open", HalfThenInterrupt, raising=False)
     with pytest.raises(KeyboardInterrupt):
         report.replace_readme_block("s", "new table", str(readme))
     assert readme.read_text() == before and os.listdir(tmp_path) == ["README.md"]

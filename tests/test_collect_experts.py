@@ -84,7 +84,7 @@ def test_ppo_expert_writes_demonstrations(tmp_path):
     assert proc.returncode == 0, proc.stderr
     again = load(str(tmp_path / "again" / "Hopper-v5.npz"))
     assert np.array_equal(again["actions"], load(str(tmp_path / "demos" / "Hopper-v5.npz"))["actions"])
-    # --expert-action-noise σ: a sub-optimal demonstrator from the same expert (its actions differ, the metadata says σ)
+    # --expert-action-noise σ: a sub-optimal demonstrator from the same expert (other actions; the metadata says σ)
     proc = run_script("collect_experts.py", "--env-id", "Hopper-v5", "--expert", best, "--num-demo-episodes", "1",
                       "--demo-min-length", "0", "--demo-dir", "noisy", "--expert-action-noise", "0.3", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

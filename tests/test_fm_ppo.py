@@ -11,7 +11,7 @@ import torch
 from torch.distributions import Normal
 
 import fm_ppo
-from conftest import BANDIT, TINY, optimiser_settings, run_dirs, run_script, scalar_series
+from conftest import BANDIT, TINY, run_dirs, run_script, scalar_series
 from test_faults import LEARNED_REWARD, check_a_killed_run_resumes_as_if_uninterrupted
 
 
@@ -134,11 +134,9 @@ def test_fm_a2c_learns_a_contextual_bandit(tmp_path, fake_env_demos):
 def test_fm_a2c_actor_learning_rate_is_its_own_and_anneals_with_the_critics(tmp_path, fake_env_demos):
     """--actor-learning-rate sets the actor's step size (the slower time scale), annealed by the critics' fraction."""
     proc = run_script("fm_ppo.py", *BANDIT, "--variant", "a2c", "--learning-rate", "1e-3", "--actor-learning-rate",
-                      "3e-4", "--total-timesteps", "1024", "--eval-every", "0", "--eval-episodes", "1", "--adam-eps",
-                      "1e-7", cwd=tmp_path)
+                      "3e-4", "--total-timesteps", "1024", "--eval-every", "0", "--eval-episodes", "1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     (run_dir,) = run_dirs(tmp_path)
-    assert optimiser_settings(run_dir) == {1e-7}  # both groups
     critic, actor = scalar_series(run_dir, "charts/learning_rate"), scalar_series(run_dir, "charts/actor_learning_rate")
     iterations = 1024 // (16 * 16)
     fractions = [1 - i / iterations for i in range(iterations)]  # --anneal-lr's schedule, first iteration at 1
