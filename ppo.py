@@ -15,6 +15,7 @@ import errno
 import functools
 import fcntl
 import hashlib
+import importlib
 import inspect
 import json
 import os
@@ -174,6 +175,17 @@ def make_vector_env(args, num_envs, run_name, capture_video=False):
             [make_env(args.env_id, env_kwargs, i, capture_video, run_name) for i in range(num_envs)],
             autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     except Exception as e:  # an unknown id or module, or kwargs the env does not take or cannot be made with
+        renderer_error = None  # or MuJoCo's renderer, which starts as mujoco is imported, as MUJOCO_GL says
+        if os.environ.get("MUJOCO_GL"):
+            try:
+                importlib.import_module("mujoco")
+            except ModuleNotFoundError:
+                pass
+            except Exception as import_error:
+                renderer_error = import_error
+        if renderer_error:
+            sys.exit(f"error: MuJoCo's renderer cannot start ({renderer_error}); MUJOCO_GL is "
+                     f"{os.environ['MUJOCO_GL']!r}: set it to egl (headless), or unset it")
         unknown_id = isinstance(e, (gym.error.Error, ModuleNotFoundError, ImportError, AttributeError))
         sys.exit(f"error: cannot make env {args.env_id!r} with kwargs {args.env_kwargs}: {e}. " + (
             "Check the id (`python -c 'import gymnasium; gymnasium.pprint_registry()'`) or use module:EnvId."
@@ -469,6 +481,9 @@ def check_flags(args, rules):
     exp_name = getattr(args, "exp_name", "x")  # a run folder's name
     if not exp_name.strip() or "/" in exp_name:
         sys.exit(f"error: --exp-name {exp_name!r} cannot name a run folder; pass a name without '/'")
+    if len(f"{args.env_id}__{exp_name}__{args.seed}__{int(time.time())}".encode()) > 255:  # a file name's limit
+        sys.exit(f"error: --exp-name is {len(exp_name)} characters; the run folder's name (env id, name, seed, "
+                 "time) must fit in 255 bytes: shorten it")
     try:
         env_kwargs = json.loads(args.env_kwargs)
     except json.JSONDecodeError:

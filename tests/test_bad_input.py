@@ -76,7 +76,9 @@ OTHER_CASES = {
                      (["--beta-start", "0.001"], "error: --beta-start has no effect unless --beta-schedule linear"),
                      (["--time-embed-dim", "1"], "error: --time-embed-dim is 1; it must be even, ≥ 2"),  # no t at all
                      (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1"),
-                     (["--beta-end", "1.5"], "error: --beta-end is 1.5; it must be in (0, 1)")],  # was a NaN stop
+                     (["--beta-end", "1.5"], "error: --beta-end is 1.5; it must be in (0, 1)"),  # was a NaN stop
+                     (["--beta-schedule", "linear", "--beta-start", "0.05", "--beta-end", "0.01"],  # was taken
+                      "error: --beta-start 0.05 exceeds --beta-end 0.01")],
     "bc_flow.py": [(["--num-inference-steps", "0"], "error: --num-inference-steps is 0; it must be ≥ 1"),
                    (["--time-embed-dim", "3"], "error: --time-embed-dim is 3; it must be even, ≥ 2"),  # was rounded to 2
                    (["--eval-checkpoint", "m.cleanrl_model", "--resume", "c.pt"],  # was a flag-mismatch message
@@ -109,6 +111,8 @@ OTHER_CASES = {
                (["--init-logstd", "nan"], "error: --init-logstd is nan; it must be finite"),  # was torch's traceback
                (["--exp-name", "a/b"], "error: --exp-name 'a/b' cannot name a run folder"),  # was runs/…__a/b__1__…
                (["--exp-name", ""], "error: --exp-name '' cannot name a run folder"),
+               (["--exp-name", "a" * 300],  # was "cannot write the run folder …; run where runs/ can be written"
+                "error: --exp-name is 300 characters; the run folder's name (env id, name, seed, time) must fit"),
                (["--num-envs", "1", "--num-steps", "4", "--num-minibatches", "4"],  # its advantages' std: NaN
                 "error: --num-minibatches 4 leaves one transition per minibatch"),
                (["--init-model", "/no/such.cleanrl_model"],
@@ -126,7 +130,7 @@ def refusal(tmp_path, script, *args):
     return last_line(proc.stderr)
 
 
-@pytest.mark.parametrize("script,args,message", CASES, ids=[f"{c[0]}{' '.join(c[1])}" for c in CASES])
+@pytest.mark.parametrize("script,args,message", CASES, ids=[f"{c[0]}{' '.join(c[1])}"[:100] for c in CASES])
 def test_a_bad_flag_is_refused_in_one_line(tmp_path, script, args, message):
     assert refusal(tmp_path, script, *args).startswith(message)
 
@@ -250,6 +254,15 @@ def test_a_run_folder_that_cannot_be_made_is_one_line(tmp_path):
     proc = run_script("ppo.py", "--total-timesteps", "8", cwd=tmp_path)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
     assert last_line(proc.stderr).startswith("error: cannot write the run folder runs/Hopper-v5__ppo__1__")
+
+
+@pytest.mark.parametrize("script,args", [("ppo.py", []), ("bc_flow.py", ["--capture-video"])])
+def test_a_renderer_that_cannot_start_is_named_as_the_cause(tmp_path, monkeypatch, script, args, hopper_demo):
+    monkeypatch.setenv("MUJOCO_GL", "no-such-backend")  # read as mujoco is imported: a fresh process
+    demo = [] if script == "ppo.py" else ["--demo-path", hopper_demo]
+    line = refusal(tmp_path, script, *args, *demo)  # was "cannot make env 'Hopper-v5' … Fix --env-kwargs."
+    assert line.startswith("error: MuJoCo's renderer cannot start (invalid value for environment variable") \
+        and line.endswith("MUJOCO_GL is 'no-such-backend': set it to egl (headless), or unset it"), line
 
 
 def test_kwargs_of_an_env_whose_constructor_cannot_be_inspected_are_passed_unchecked(tmp_path, fake_env_demos):
