@@ -21,16 +21,18 @@ from conftest import FAST, TINY, last_line, optimiser_settings, run_dirs, run_sc
 def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, script):
     """The task's true reward is 0 everywhere; the learned one (offset: r ≥ 0) is not. PPO's value targets (its
     returns) are far from 0, so its critic's loss is large, only if they were made from the learned reward. (On the
-    way: --adam-eps and --disc-lr reach the student's and the teacher's optimisers, and --cuda is read.)"""
+    way: --adam-eps and --disc-lr reach the student's and the teacher's optimisers, --no-anneal-lr keeps the
+    student's learning rate, and --cuda is read.)"""
     env_id = "fake_envs:ZeroReward-v0"
     proc = run_script(script, "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY, *FAST[script],
                       "--total-timesteps", "512", "--eval-every", "0", "--adam-eps", "1e-7", "--disc-lr", "2e-3",
-                      *([] if script == "gail_ppo.py" else ["--cuda"]), cwd=tmp_path)
+                      "--no-anneal-lr", "--learning-rate", "5e-4", *([] if script == "gail_ppo.py" else ["--cuda"]),
+                      cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     if script != "gail_ppo.py" and not torch.cuda.is_available():  # --cuda is read: without a GPU it says so
         assert "--cuda: no CUDA device is available; running on the CPU" in proc.stdout
     (folder,) = run_dirs(tmp_path)
-    assert optimiser_settings(folder) == {1e-7}
+    assert optimiser_settings(folder) == {1e-7} and optimiser_settings(folder, setting="lr") == {5e-4}
     teacher = "disc_optimizer" if script in ("gail_ppo.py", "drail_ppo.py") else "teacher_optimizer"
     assert optimiser_settings(folder, teacher, "lr") == {2e-3}
     assert max(scalar_series(folder, "charts/episodic_return")) == 0.0  # the true reward, for the record

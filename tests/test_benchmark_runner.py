@@ -535,6 +535,8 @@ def test_the_checkpoint_readers_refuse_what_is_no_checkpoint_in_one_line(tmp_pat
     ("ant_expert_sac.py", ["--resume", "notes.txt"], "error: --resume 'notes.txt' is not a torch file"),
     ("ant_expert_selfimitation.py", ["--init-model", "nope.pt"], "error: --init-model 'nope.pt' is not a file"),
     ("value_clip_check.py", ["--bogus"], "error: unrecognized arguments: --bogus"),
+    ("kill_sweep.py", ["--kills", "0"], "error: --kills is 0; it must be ≥ 1"),
+    ("kill_sweep.py", ["ppo.py", "nope.py"], "error: 'nope.py' is not one of ppo.py faopd_ppo.py"),
 ])
 def test_the_measuring_tools_refuse_bad_input_in_one_line(tmp_path, tool, args, said):
     """An unknown env or one without continuous actions, a count below 1, a missing or foreign file, a flag the tool

@@ -160,15 +160,17 @@ def check_a_killed_run_resumes_as_if_uninterrupted(tmp_path, script, extra):
     """Killed in its final evaluation, a run finishes bit-exactly as the uninterrupted run did: the same weights,
     optimiser, random state and evaluation rows. Killed mid-run (where resume is not bit-exact: the envs start new
     episodes), its optimiser goes on: Adam's step count is the uninterrupted run's."""
-    # 6 iterations of 2 × 10 Adam steps (its ε not the default's); a return normaliser
+    # 6 iterations of 2 × 10 Adam steps (its ε not the default's, its learning rate annealed to a sixth); a return
+    # normaliser
     args = ["--env-id", "faopd_envs:Maze2d-v0", *extra, "--num-envs", "2", "--num-steps", "64", "--num-minibatches",
             "2", "--update-epochs", "10", "--hidden-size", "64", "--eval-episodes", "4", "--eval-every", "512",
-            "--total-timesteps", "768", "--reward-norm", "--adam-eps", "1e-7"]
+            "--total-timesteps", "768", "--reward-norm", "--adam-eps", "1e-7", "--learning-rate", "6e-4"]
     (tmp_path / "whole").mkdir()
     whole = run_script(script, *args, cwd=tmp_path / "whole")
     assert whole.returncode == 0, whole.stderr
     (whole_dir,) = run_dirs(tmp_path / "whole")
     assert optimiser_settings(whole_dir) == {1e-7}
+    assert min(abs(lr - 6e-4 / 6) for lr in optimiser_settings(whole_dir, setting="lr")) < 1e-12  # the last iteration's
     a = torch.load(os.path.join(whole_dir, "checkpoint.pt"), weights_only=False)
     for case, ready in (("final", lambda state, _: state["iteration"] == 6 and not state["finished"]),
                         ("mid", lambda state, _: 2 <= state["iteration"] < 5)):
