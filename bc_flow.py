@@ -758,4 +758,8 @@ if __name__ == "__main__":
     save_checkpoint(global_step, finished=True)
     envs.close()
     writer.close()
+    # Done: from here a signal just ends the process (the handler's SystemExit, landing in an atexit callback as
+    # the interpreter exits, is printed as a traceback)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     # <<< shared: bc-train

@@ -1253,4 +1253,8 @@ if __name__ == "__main__":
           f"{ev['sampled_success_rate']:.2f}), SPS {sps}")
     envs.close()
     writer.close()
+    # Done: from here a signal just ends the process (the handler's SystemExit, landing in an atexit callback as
+    # the interpreter exits, is printed as a traceback)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     # <<< shared: iteration-end

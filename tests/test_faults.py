@@ -11,6 +11,8 @@ import os
 import random
 import shutil
 import signal
+import subprocess
+import sys
 import time
 import types
 
@@ -302,6 +304,27 @@ def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint
     state = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)
     assert state["iteration"] == 2 and state["optimizer"]["state"]  # trained: not the untrained checkpoint 0
     assert all(torch.isfinite(v).all() for v in state["agent"].values())
+
+
+@pytest.mark.parametrize("script", ["ppo.py", "bc_flow.py"])  # the PPO scripts' section, and the BC scripts'
+def test_a_signal_as_a_finished_run_exits_ends_it_without_a_traceback(tmp_path, script, hopper_demo):
+    """Once a run is done its handler is gone: SIGTERM as the interpreter exits (here in an atexit callback that
+    waits) ends the process, where the handler's SystemExit was printed by atexit as a traceback (found by
+    benchmark/kill_sweep.py)."""
+    args = [*TINY[:8], "--total-timesteps", "128"] if script == "ppo.py" else [
+        "--demo-path", hopper_demo, "--num-gradient-steps", "10", "--eval-episodes", "1"]
+    code = ("import atexit, runpy, sys, time; atexit.register(lambda: (open('exiting', 'w').close(), time.sleep(60))); "
+            f"sys.argv = {[script, *args]!r}; runpy.run_path({os.path.join(ROOT, script)!r}, run_name='__main__')")
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ, MUJOCO_GL="egl"))
+    deadline = time.time() + 240
+    while not (tmp_path / "exiting").exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    output = proc.communicate(timeout=30)[0]
+    (folder,) = run_dirs(tmp_path)
+    assert os.path.exists(os.path.join(folder, "final.json")) and "Traceback" not in output, output
+    assert proc.returncode == -signal.SIGTERM, output
 
 
 def test_a_kill_while_resume_rewrites_eval_csv_loses_no_row(tmp_path):
