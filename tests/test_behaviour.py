@@ -22,17 +22,20 @@ def test_the_learned_reward_is_what_ppo_optimises(tmp_path, fake_env_demos, scri
     """The task's true reward is 0 everywhere; the learned one (offset: r ≥ 0) is not. PPO's value targets (its
     returns) are far from 0, so its critic's loss is large, only if they were made from the learned reward. (On the
     way: --adam-eps and --disc-lr reach the student's and the teacher's optimisers, --no-anneal-lr keeps the
-    student's learning rate, and --cuda is read.)"""
+    student's learning rate, --init-logstd sets its σ, and --cuda is read.)"""
     env_id = "fake_envs:ZeroReward-v0"
     proc = run_script(script, "--env-id", env_id, "--demo-path", fake_env_demos(env_id), *TINY, *FAST[script],
                       "--total-timesteps", "512", "--eval-every", "0", "--adam-eps", "1e-7", "--disc-lr", "2e-3",
                       "--no-anneal-lr", "--learning-rate", "5e-4", *([] if script == "gail_ppo.py" else ["--cuda"]),
-                      cwd=tmp_path)
+                      *([] if script == "fpo.py" else ["--init-logstd", "-2"]), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     if script != "gail_ppo.py" and not torch.cuda.is_available():  # --cuda is read: without a GPU it says so
         assert "--cuda: no CUDA device is available; running on the CPU" in proc.stdout
     (folder,) = run_dirs(tmp_path)
     assert optimiser_settings(folder) == {1e-7} and optimiser_settings(folder, setting="lr") == {5e-4}
+    if script != "fpo.py":  # a Gaussian student whose log σ starts at --init-logstd: 8 Adam steps move it ≤ 0.004
+        agent = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)["agent"]
+        assert torch.allclose(agent["actor_logstd"], torch.tensor(-2.0), atol=0.01), agent["actor_logstd"]
     teacher = "disc_optimizer" if script in ("gail_ppo.py", "drail_ppo.py") else "teacher_optimizer"
     assert optimiser_settings(folder, teacher, "lr") == {2e-3}
     assert max(scalar_series(folder, "charts/episodic_return")) == 0.0  # the true reward, for the record
@@ -106,7 +109,7 @@ def test_init_model_starts_from_the_saved_weights_and_observation_normaliser(tmp
     final = {}
     for name, extra in (("source", ["--total-timesteps", "1280"]),
                         ("fine-tuned", ["--total-timesteps", "128", "--learning-rate", "1e-9", "--init-model"]),
-                        ("fresh", ["--total-timesteps", "128", "--learning-rate", "1e-9"])):
+                        ("fresh", ["--total-timesteps", "128", "--learning-rate", "1e-9", "--init-logstd", "-2.5"])):
         cwd = tmp_path / name
         cwd.mkdir()
         if name == "fine-tuned":
@@ -119,6 +122,7 @@ def test_init_model_starts_from_the_saved_weights_and_observation_normaliser(tmp
     gap = {name: max(float((final[name][k].float() - final["source"][k].float()).abs().max())
                      for k in final["source"] if not k.startswith("obs_rms")) for name in ("fine-tuned", "fresh")}
     assert gap["fine-tuned"] < 1e-4 < 0.01 < gap["fresh"], gap
+    assert torch.allclose(final["fresh"]["actor_logstd"], torch.tensor(-2.5), atol=1e-6)  # --init-logstd, unmoved
     count = {name: float(final[name]["obs_rms.count"]) for name in ("source", "fine-tuned", "fresh")}
     assert count["fine-tuned"] > count["source"] > count["fresh"], count
     (tmp_path / "other").mkdir()
