@@ -67,6 +67,10 @@ def rows(folder):
         return list(csv.DictReader(f))
 
 
+def unclocked(table):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in table]
+
+
 def sweep(script, kills, rng):
     with tempfile.TemporaryDirectory() as tmp:
         ref_cwd, cwd = os.path.join(tmp, "ref"), os.path.join(tmp, "killed")
@@ -130,11 +134,9 @@ def sweep(script, kills, rng):
                 top = max(float(r["return_mean"]) + float(r["success_rate"]) * 1e6 for r in got)
                 if best < top - 1e-3:
                     problems.append(f"best.cleanrl_model's score {best:.4f} is below the best row's {top:.4f}")
-            def unclocked(table):
-                return [{k: v for k, v in r.items() if k != "wall_s"} for r in table]
             if same_history and unclocked(got) != unclocked(ref_rows):
-                problems.append(f"no kill landed mid-training, yet eval.csv {unclocked(got)} differs from the "
-                                f"uninterrupted {unclocked(ref_rows)}")
+                problems.append(f"resumed where resume is bit-exact, yet eval.csv {unclocked(got)} differs "
+                                f"from the uninterrupted {unclocked(ref_rows)}")
             leftovers = [p for p in glob.glob(os.path.join(cwd, "**", "*"), recursive=True) if p.endswith(".tmp")]
             if leftovers:
                 problems.append(f"temporary files left: {leftovers}")
