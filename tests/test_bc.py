@@ -158,6 +158,8 @@ def test_diffusion_schedules_end_in_noise_and_sample_the_data_at_the_scripts_T(s
     args = bc_diffusion.Args(beta_schedule=schedule)
     policy = bc_diffusion.DiffusionPolicy(1, 1, args)
     assert policy.T == 100 and float(policy.alpha_bars[-1]) < 1e-3
+    shorter = bc_diffusion.DiffusionPolicy(1, 1, bc_diffusion.Args(beta_schedule=schedule, num_diffusion_steps=50))
+    assert shorter.T == 50 and shorter.betas.shape == (50,) and float(shorter.alpha_bars[-1]) < 1e-3  # its own T
     mu, sd = 0.3, 0.1
 
     def exact_noise(a_k, k, s):  # E[ε | a_k] for Gaussian data, by hand
