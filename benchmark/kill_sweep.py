@@ -2,8 +2,9 @@
 
     python benchmark/kill_sweep.py [--kills 4] [--seed 0] [script ...]
 
-For each script: a short run on Hopper-v5 (16 iterations, an evaluation every 4; BC: 3,000 gradient steps, one
-every 500, a checkpoint every 1,000) runs once uninterrupted, then again, killed up to K times (SIGKILL, or SIGTERM
+For each of benchmark/identity.py's commands (every script at its fast settings, and the FA-OPD and AIRL variants),
+a short run on Hopper-v5 (16 iterations, an evaluation every 4; BC: 3,000 gradient steps, one every 500, a
+checkpoint every 1,000) runs once uninterrupted, then again, killed up to K times (SIGKILL, or SIGTERM
 every other kill), each at a moment drawn uniformly from 5 to 95 % of the uninterrupted run's duration (fewer if it
 finishes first), and each time resumed with `--resume <checkpoint>` alone (or started afresh where no checkpoint was
 written yet, as benchmark/run.py does). Then: the run finished in its own folder (final.json, a finished
@@ -11,7 +12,7 @@ checkpoint); eval.csv holds the uninterrupted run's evaluation steps, once each,
 at least the best row's (a row dropped on resume may have been better); no process printed a traceback; no
 temporary file is left; and eval.csv equals the uninterrupted run's (wall-clock aside) where resume is bit-exact:
 in the BC scripts, which step no env to train, and in the others when no kill landed mid-training (README
-"Outputs": the envs' mid-episode states are not saved). One line per script; exit status 1 if
+"Outputs": the envs' mid-episode states are not saved). One line per command; exit status 1 if
 any check fails.
 """
 
@@ -29,28 +30,22 @@ import time
 
 import torch
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from identity import COMMANDS, REPO  # noqa: E402 (each script's fast settings, as the identity check runs them)
+
 DEMO = os.path.join(REPO, "demos", "Hopper-v5.npz")
-PPO = ["--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2", "--update-epochs", "1", "--eval-episodes",
-       "2", "--num-threads", "1", "--total-timesteps", "2048", "--eval-every", "512"]
-BC = ["--num-gradient-steps", "3000", "--eval-every", "500", "--eval-episodes", "2", "--num-threads", "1",
-      "--batch-size", "64"]
-RUNS = {  # the scripts, each on Hopper-v5 with its shipped demonstrations, at its fast settings
-    "ppo.py": PPO,
-    "faopd_ppo.py": [*PPO, "--num-samples", "8", "--ad-teacher-samples", "64", "--ad-teacher-steps", "2",
-                     "--disc-updates", "2"],
-    "gail_ppo.py": [*PPO, "--disc-epochs", "1"],
-    "drail_ppo.py": [*PPO, "--disc-epochs", "1", "--num-samples", "1"],
-    "fm_ppo.py": PPO,
-    "fpo.py": [*PPO, "--reward", "fa-opd", "--num-samples", "8", "--disc-updates", "2"],
-    "bc_flow.py": BC,
-    "bc_diffusion.py": BC,
-}
-NO_DEMO = {"ppo.py", "fm_ppo.py"}  # true reward: no demonstrations
+# identity's commands, run longer so that the kills land mid-training (a repeated flag: the last one counts)
+LONGER = {"ppo": "--total-timesteps 2048 --eval-every 512 --num-threads 1",
+          "bc": "--num-gradient-steps 3000 --eval-every 500 --num-threads 1"}
+RUNS = {name: f"{flags} {LONGER['bc' if name.startswith('bc_') else 'ppo']}".split()
+        for name, flags in COMMANDS.items()}
+SCRIPTS = sorted({name.split()[0] for name in RUNS}, key=[name.split()[0] for name in RUNS].index)
+NO_DEMO = {"ppo.py"}  # the plain PPO takes no demonstrations
 
 
-def start(script, cwd, resume=None):
-    args = ["--resume", resume] if resume else ["--env-id", "Hopper-v5", *RUNS[script]] + (
+def start(name, cwd, resume=None):
+    script, *variant = name.split()
+    args = ["--resume", resume] if resume else [*variant, "--env-id", "Hopper-v5", *RUNS[name]] + (
         [] if script in NO_DEMO else ["--demo-path", DEMO])
     env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, os.path.join(REPO, script), *args], cwd=cwd, env=env,
@@ -71,13 +66,13 @@ def unclocked(table):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in table]
 
 
-def sweep(script, kills, rng):
+def sweep(name, kills, rng):
     with tempfile.TemporaryDirectory() as tmp:
         ref_cwd, cwd = os.path.join(tmp, "ref"), os.path.join(tmp, "killed")
         os.makedirs(ref_cwd)
         os.makedirs(cwd)
         began = time.time()
-        ref = start(script, ref_cwd)
+        ref = start(name, ref_cwd)
         out = ref.communicate()[0]
         duration = time.time() - began
         if ref.returncode != 0:
@@ -85,7 +80,7 @@ def sweep(script, kills, rng):
         ref_rows = rows(run_dir(ref_cwd))
 
         outputs, kills_at = [], []  # (moment, where the kill landed)
-        proc = start(script, cwd)
+        proc = start(name, cwd)
         for k in range(kills):
             moment = rng.uniform(0.05, 0.95) * duration
             try:
@@ -101,17 +96,17 @@ def sweep(script, kills, rng):
                 budget = state["args"].get("num_gradient_steps") or state["args"]["total_timesteps"]
                 landed = ("after training" if state["global_step"] >= budget else
                           "before the first iteration" if state["iteration"] == 0 else "mid-training")
-                proc = start(script, cwd, resume=checkpoint)
+                proc = start(name, cwd, resume=checkpoint)
             else:  # killed before its first checkpoint: nothing to resume, so afresh (its folder goes)
                 landed = "before the first checkpoint"
                 if folder:
                     subprocess.run(["rm", "-rf", folder], check=True)
-                proc = start(script, cwd)
+                proc = start(name, cwd)
             kills_at.append(f"{moment:.1f} s ({landed})")
         else:
             outputs.append(proc.communicate()[0])
         # The resumed run is the uninterrupted one: no kill landed mid-training, or the script steps no env to train
-        same_history = script.startswith("bc_") or not any("mid-training" in k for k in kills_at)
+        same_history = name.startswith("bc_") or not any("mid-training" in k for k in kills_at)
 
         folder, problems = run_dir(cwd), []
         if proc.returncode != 0:
@@ -146,21 +141,22 @@ def sweep(script, kills, rng):
 
 def main(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scripts", nargs="*", help=f"of {' '.join(RUNS)} (default: all)")
+    parser.add_argument("scripts", nargs="*", help=f"of {' '.join(SCRIPTS)} (default: all)")
     parser.add_argument("--kills", type=int, default=4, help="kills per script (≥ 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the kill moments")
     args = parser.parse_args(argv)
     if args.kills < 1:
         parser.error(f"--kills is {args.kills}; it must be ≥ 1")
-    unknown = sorted(set(args.scripts) - set(RUNS))
+    unknown = sorted(set(args.scripts) - set(SCRIPTS))
     if unknown:
-        parser.error(f"{unknown[0]!r} is not one of {' '.join(RUNS)}")
+        parser.error(f"{unknown[0]!r} is not one of {' '.join(SCRIPTS)}")
+    names = [name for name in RUNS if not args.scripts or name.split()[0] in args.scripts]
     rng, failed = random.Random(args.seed), 0
-    for script in args.scripts or RUNS:
-        ok, summary = sweep(script, args.kills, rng)
+    for name in names:
+        ok, summary = sweep(name, args.kills, rng)
         failed += not ok
-        print(f"{'OK    ' if ok else 'FAILED'} {script}: {summary}", flush=True)
-    print(f"{failed} of {len(args.scripts or RUNS)} failed")
+        print(f"{'OK    ' if ok else 'FAILED'} {name}: {summary}", flush=True)
+    print(f"{failed} of {len(names)} failed")
     return 1 if failed else 0
 
 
