@@ -3,14 +3,17 @@ what they claim and regenerate."""
 
 import glob
 import json
+import os
+import runpy
 import shlex
 import sys
 from types import SimpleNamespace
-import os
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from mujoco import rollout
 
 import collect_experts as ce
 import faopd_envs
@@ -315,3 +318,63 @@ def test_a_transition_budget_cuts_the_last_episode_as_a_time_limit_would():
     assert cut[0]["terminations"].tolist() == [False] * 4 + [True] and not cut[0]["truncations"].any()
     assert cut[1]["terminations"].tolist() == [False, False] and cut[1]["truncations"].tolist() == [False, True]
     assert pool[1]["truncations"].tolist() == [False] * 4 + [True] and not pool[1]["terminations"].any()
+
+
+def test_mppi_plays_its_samples_with_its_noise_knots_and_temperature_and_warm_starts_by_shifting(monkeypatch):
+    """faopd_envs.make_mppi on Ant-goal (ctrl = action), each candidate set read off mujoco.rollout as it is played:
+    K = `samples` sequences of H = `horizon` steps, the first the warm plan itself, the others that plan plus noise
+    of std `sigma`, piecewise linear over the horizon with `knots` (per-step noise without); λ = `temperature` huge
+    weights them evenly (the action is their mean's first step), λ tiny picks one; the next plan starts from the
+    last one shifted by a step."""
+    played, real = [], rollout.rollout
+    monkeypatch.setattr(rollout, "rollout", lambda model, data, state, ctrl, *a, **k: (
+        played.append(ctrl.copy()), real(model, data, state, ctrl, *a, **k))[1])
+    env = gym.make("faopd_envs:AntGoal-v0")
+    env.reset(seed=0)
+    substeps = env.unwrapped.frame_skip
+
+    def plan_twice(**kwargs):
+        played.clear()
+        act, reset = faopd_envs.make_mppi(**kwargs)(env)
+        reset()
+        first = act(None)
+        act(None)
+        return first, [c[:, ::substeps] for c in played]  # (K, H, nu): one action per env step
+
+    first, (candidates, after) = plan_twice(samples=6, horizon=4, sigma=0.1, temperature=1e9, knots=0)
+    assert candidates.shape == (6, 4, env.action_space.shape[0]) and played[0].shape[1] == 4 * substeps
+    assert np.all(candidates[0] == 0.0)  # the warm plan of a reset planner: zeros
+    assert 0.08 < candidates[1:].std() < 0.12 and np.abs(np.diff(candidates[1:], 2, axis=1)).max() > 0.01
+    mean_plan = candidates.mean(0)  # even weights
+    np.testing.assert_allclose(first, mean_plan[0], atol=1e-6)
+    np.testing.assert_allclose(after[0], np.concatenate([mean_plan[1:], mean_plan[-1:]]), atol=1e-6)
+
+    _, (candidates, _) = plan_twice(samples=5, horizon=5, sigma=0.3, temperature=1e9, knots=2)
+    assert candidates.shape[0] == 5 and 0.2 < candidates[1:].std() < 0.4
+    np.testing.assert_allclose(np.diff(candidates[1:], 2, axis=1), 0.0, atol=1e-9)  # a line from knot to knot
+
+    first, (candidates, _) = plan_twice(samples=6, horizon=4, sigma=0.1, temperature=1e-9, knots=0)
+    assert np.abs(candidates[:, 0] - first).max(1).min() < 1e-9  # the lowest-cost candidate's first action
+    assert np.abs(candidates[:, 0].mean(0) - first).max() > 1e-3
+    env.close()
+
+
+def test_the_mppi_flags_build_the_planner(monkeypatch):
+    """collect_experts.py hands --mppi-samples, --mppi-horizon, --mppi-sigma, --mppi-temperature, --mppi-knots and
+    --seed to the planner (stopped there: what each does is the test above)."""
+    built = []
+
+    class Built(Exception):
+        pass
+
+    def recording(*args):
+        built.append(args)
+        raise Built
+
+    monkeypatch.setattr(faopd_envs, "make_mppi", recording)
+    monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "faopd_envs:AntGoal-v0", "--mppi-samples", "7",
+                                     "--mppi-horizon", "5", "--mppi-sigma", "0.2", "--mppi-temperature", "0.3",
+                                     "--mppi-knots", "3", "--seed", "9"])
+    with pytest.raises(Built):
+        runpy.run_path(os.path.join(ROOT, "collect_experts.py"), run_name="__main__")
+    assert built == [(7, 5, 0.2, 0.3, 3, 9)]
