@@ -862,8 +862,9 @@ def check_flags(args, rules):
 
 
 def exit_on_exhausted_resources(kind, error, traceback):
-    """Sizes this machine cannot hold (a network's width, the batch, the teacher's samples) and a full disk: one
-    line, not a traceback; the last checkpoint is kept. Any other error goes to Python's own hook."""
+    """Sizes this machine cannot hold (a network's width, the batch, the teacher's samples), a full disk, and an
+    output pipe closed by its reader: one line, not a traceback; the last checkpoint is kept. Any other error goes
+    to Python's own hook."""
     if isinstance(error, (MemoryError, torch.OutOfMemoryError)) or "can't allocate memory" in str(error):
         asked = str(error).partition("tried to allocate ")[2].split(" ")[0]  # the CPU allocator's bytes
         print(f"error: out of memory{f' ({int(asked) / 2**30:,.1f} GiB asked for)' if asked.isdigit() else ''}; "
@@ -873,6 +874,11 @@ def exit_on_exhausted_resources(kind, error, traceback):
           or (isinstance(error, RuntimeError) and "inline_container" in str(error))):  # torch.save's own error
         print(f"error: no space left to write {getattr(error, 'filename', None) or 'a file'} (the disk or quota is "
               "full); free some, then rerun (a run: --resume its checkpoint.pt, the last good one is kept)",
+              file=sys.stderr)
+    elif isinstance(error, BrokenPipeError):  # stdout's reader left (`| head`): end, as a pipeline's writer does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # or the exit's flush fails on it again
+        print("error: the program reading this output closed it (e.g. `| head`), so the run stopped; redirect the "
+              "output to a file to watch it (a run: --resume its checkpoint.pt, the last good one is kept)",
               file=sys.stderr)
     else:
         sys.__excepthook__(kind, error, traceback)

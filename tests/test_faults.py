@@ -367,6 +367,27 @@ def test_a_kill_while_resume_rewrites_eval_csv_loses_no_row(tmp_path):
     assert (run_dir / "eval.csv").read_text() == "global_step,return_mean\n2048,1.0\n4096,2.0\n"
 
 
+def test_a_reader_that_closes_the_output_stops_the_run_in_one_line_and_the_run_resumes(tmp_path):
+    """`python ppo.py … | head -1`: once head has its line and leaves, the next print meets a closed pipe; the run
+    stops there, as a pipeline's writer does, with one line on stderr (not a BrokenPipeError traceback), and its
+    checkpoint finishes the run on --resume. (The error hook is a shared section: ppo.py's stands for all.)"""
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "ppo.py"), "--env-id", "Hopper-v5", *TINY,
+                             "--total-timesteps", "1024", "--eval-every", "256"], cwd=tmp_path,
+                            env=dict(os.environ, MUJOCO_GL="egl"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    first = proc.stdout.readline()
+    proc.stdout.close()
+    said = proc.stderr.read()
+    assert proc.wait(timeout=120) == 1 and first.startswith("step 128 of 1,024")
+    assert said.strip().splitlines() == [
+        "error: the program reading this output closed it (e.g. `| head`), so the run stopped; redirect the output to "
+        "a file to watch it (a run: --resume its checkpoint.pt, the last good one is kept)"]
+    (run,) = run_dirs(tmp_path)
+    assert not os.path.exists(os.path.join(run, "final.json"))
+    resumed = run_script("ppo.py", "--resume", os.path.join(run, "checkpoint.pt"), cwd=tmp_path)
+    assert resumed.returncode == 0 and os.path.exists(os.path.join(run, "final.json")), resumed.stderr
+
+
 def test_a_full_disk_keeps_the_last_checkpoint_leaves_no_partial_file_and_says_so_in_one_line(tmp_path, capsys):
     """torch.save cut short by a full disk (its own RuntimeError, as a real one raised on a 2 MB tmpfs): the
     `checkpointing` section removes the half-written checkpoint.pt.tmp and keeps checkpoint.pt; the scripts' error
