@@ -859,6 +859,8 @@ def check_flags(args, rules):
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
     sys.excepthook = exit_on_exhausted_resources  # from here on
+    if hasattr(sys.stdout, "reconfigure"):  # an output encoding without "≈" or "σ" (e.g. latin-1) shows "?"
+        sys.stdout.reconfigure(errors="replace")
 
 
 def exit_on_exhausted_resources(kind, error, traceback):

@@ -9,6 +9,7 @@ import fcntl
 import json
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -367,18 +368,22 @@ def test_a_kill_while_resume_rewrites_eval_csv_loses_no_row(tmp_path):
     assert (run_dir / "eval.csv").read_text() == "global_step,return_mean\n2048,1.0\n4096,2.0\n"
 
 
-def test_a_reader_that_closes_the_output_stops_the_run_in_one_line_and_the_run_resumes(tmp_path):
-    """`python ppo.py … | head -1`: once head has its line and leaves, the next print meets a closed pipe; the run
-    stops there, as a pipeline's writer does, with one line on stderr (not a BrokenPipeError traceback), and its
-    checkpoint finishes the run on --resume. (The error hook is a shared section: ppo.py's stands for all.)"""
+def test_an_output_that_cannot_show_unicode_gets_a_question_mark_and_one_its_reader_closes_stops_the_run_in_one_line(
+        tmp_path):
+    """`PYTHONIOENCODING=ascii python ppo.py … | head -1`: the progress line's "≈" becomes "?" (an ASCII or latin-1
+    terminal: a UnicodeEncodeError traceback before); once head has its line and leaves, the next print meets a
+    closed pipe and the run stops there, as a pipeline's writer does, with one line on stderr (a BrokenPipeError
+    traceback before); its checkpoint finishes the run on --resume. (check-flags, which sets both up, is a shared
+    section: ppo.py's stands for all.)"""
     proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "ppo.py"), "--env-id", "Hopper-v5", *TINY,
                              "--total-timesteps", "1024", "--eval-every", "256"], cwd=tmp_path,
-                            env=dict(os.environ, MUJOCO_GL="egl"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            env=dict(os.environ, MUJOCO_GL="egl", PYTHONIOENCODING="ascii"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     first = proc.stdout.readline()
     proc.stdout.close()
     said = proc.stderr.read()
-    assert proc.wait(timeout=120) == 1 and first.startswith("step 128 of 1,024")
+    assert proc.wait(timeout=120) == 1
+    assert re.fullmatch(r"step 128 of 1,024, .*, \? [0-9.]+ min left\n", first), first
     assert said.strip().splitlines() == [
         "error: the program reading this output closed it (e.g. `| head`), so the run stopped; redirect the output to "
         "a file to watch it (a run: --resume its checkpoint.pt, the last good one is kept)"]
