@@ -12,6 +12,7 @@ steps from noise (or from a0 = 0 with --deterministic). Evaluation uses the envi
     python bc_flow.py --env-id Hopper-v5 --eval-checkpoint runs/<run>/bc_flow.cleanrl_model
 """
 
+import atexit
 import errno
 import functools
 import fcntl
@@ -421,6 +422,10 @@ def check_flags(args, rules):
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
     sys.excepthook = exit_on_exhausted_resources  # from here on
+    for signum in (signal.SIGTERM, signal.SIGINT):  # one line, not a KeyboardInterrupt traceback (until a run's own)
+        signal.signal(signum, lambda *_: sys.exit("interrupted while starting, before the run's first checkpoint: "
+                                                  "run the command again"))
+        atexit.register(signal.signal, signum, signal.SIG_DFL)  # as Python exits: a signal just ends it (no hook)
     if hasattr(sys.stdout, "reconfigure"):  # an output encoding without "≈" or "σ" (e.g. latin-1) shows "?"
         sys.stdout.reconfigure(errors="replace")
 

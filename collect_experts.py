@@ -13,6 +13,7 @@ files in the format of README "Demonstration file format", which `load_demonstra
 script reads. A slow planner's collection resumes after an interruption.
 """
 
+import atexit
 import errno
 import functools
 import importlib
@@ -20,6 +21,7 @@ import inspect
 import json
 import os
 import shlex
+import signal
 import sys
 import time
 import zlib
@@ -303,6 +305,10 @@ def check_flags(args, rules):
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
     sys.excepthook = exit_on_exhausted_resources  # from here on
+    for signum in (signal.SIGTERM, signal.SIGINT):  # one line, not a KeyboardInterrupt traceback (until a run's own)
+        signal.signal(signum, lambda *_: sys.exit("interrupted while starting, before the run's first checkpoint: "
+                                                  "run the command again"))
+        atexit.register(signal.signal, signum, signal.SIG_DFL)  # as Python exits: a signal just ends it (no hook)
     if hasattr(sys.stdout, "reconfigure"):  # an output encoding without "≈" or "σ" (e.g. latin-1) shows "?"
         sys.stdout.reconfigure(errors="replace")
 
@@ -492,15 +498,14 @@ def rollout_episodes(env_id, env_kwargs, act_fn, num_episodes, seed, max_steps=N
                 trunc = rec["truncations"][-1] = True
             obs, done = next_obs, term or trunc
         episodes.append({k: np.asarray(v) for k, v in rec.items()})
-        if progress_path or num_episodes >= 50:
-            if (ep + 1) % 10 == 0 or ep + 1 == num_episodes:
-                rate = np.mean([e["successes"].max() for e in episodes])
-                print(f"{label}: {ep + 1}/{num_episodes} episodes, success {rate:.3f}, "
-                      f"{(time.time() - start) / 60:.1f} min", flush=True)
-            if progress_path:
-                os.makedirs(os.path.dirname(progress_path) or ".", exist_ok=True)
-                np.savez(progress_path + ".tmp.npz", episodes=np.array(episodes + [None], dtype=object)[:-1])
-                os.replace(progress_path + ".tmp.npz", progress_path)  # atomic: a kill never leaves half a file
+        if progress_path:  # saved before the progress line that counts it
+            os.makedirs(os.path.dirname(progress_path) or ".", exist_ok=True)
+            np.savez(progress_path + ".tmp.npz", episodes=np.array(episodes + [None], dtype=object)[:-1])
+            os.replace(progress_path + ".tmp.npz", progress_path)  # atomic: a kill never leaves half a file
+        if (progress_path or num_episodes >= 50) and ((ep + 1) % 10 == 0 or ep + 1 == num_episodes):
+            rate = np.mean([e["successes"].max() for e in episodes])
+            print(f"{label}: {ep + 1}/{num_episodes} episodes, success {rate:.3f}, "
+                  f"{(time.time() - start) / 60:.1f} min", flush=True)
     env.close()
     return episodes
 
@@ -570,6 +575,9 @@ def load_expert_policy(expert_path):
 if __name__ == "__main__":
     args = parse_args()
     check_args(args)
+    for signum in (signal.SIGTERM, signal.SIGINT):  # the episodes so far are not lost: say so in one line
+        signal.signal(signum, lambda *_: sys.exit("interrupted; run the same command again (a planner's finished "
+                                                  "episodes are kept in runs/experts/ and reused)"))
     torch.set_num_threads(args.num_threads)
     env_kwargs = json.loads(args.env_kwargs)
     safe_env = args.env_id.replace(":", "_").replace("/", "_")

@@ -11,6 +11,7 @@ else (PPO, rollout, evaluation, logging, checkpoints) is faopd_ppo.py's code wor
     python gail_ppo.py --env-id Hopper-v5 --variant airl
 """
 
+import atexit
 import errno
 import functools
 import fcntl
@@ -708,6 +709,10 @@ def check_flags(args, rules):
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
     sys.excepthook = exit_on_exhausted_resources  # from here on
+    for signum in (signal.SIGTERM, signal.SIGINT):  # one line, not a KeyboardInterrupt traceback (until a run's own)
+        signal.signal(signum, lambda *_: sys.exit("interrupted while starting, before the run's first checkpoint: "
+                                                  "run the command again"))
+        atexit.register(signal.signal, signum, signal.SIG_DFL)  # as Python exits: a signal just ends it (no hook)
     if hasattr(sys.stdout, "reconfigure"):  # an output encoding without "≈" or "σ" (e.g. latin-1) shows "?"
         sys.stdout.reconfigure(errors="replace")
 

@@ -3,12 +3,15 @@ PYTHONPATH: NanAfter-v0, whose simulator blows up (observations turn NaN after `
 ZeroReward-v0, whose true reward is always 0 (so that any value the critic learns came from the learned reward);
 InstantSuccess-v0, whose every episode succeeds at its first step (and ends there); TransientSuccess-v0, which
 reports success at its third step only and runs on (as gymnasium-robotics' own ids report is_success);
-Uninspectable-v0, a ZeroReward whose constructor `inspect.signature` cannot read;
+Uninspectable-v0, a ZeroReward whose constructor `inspect.signature` cannot read; SlowStart-v0, a ZeroReward whose
+constructor, given a `marker` path, writes it and then takes a minute (an interruption lands in env construction);
 ContextualBandit-v0, one step per episode: a context c ~ U[−1, 1]², reward −‖a − c/2‖² (a policy head that learns
 reaches ≈ 0 from the untrained ≈ −0.17); Endless-v0, reward 1 at every step, one constant observation, cut by a
 4-step time limit and never terminated (its value, bootstrapped across the cuts, is 1/(1 − γ)); Ending-v0, the same
 but terminated at its first step (its value: that step's reward, 1); SeedLength-v0, reward 1 per step, terminated
 after 1 + (seed mod 3) steps, the seed of its first reset (so a vector env's episodes end at different steps)."""
+
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -70,8 +73,16 @@ class Uninspectable(ZeroReward):
         self.scale = scale
 
 
+class SlowStart(ZeroReward):
+    def __init__(self, marker=None):
+        if marker:
+            open(marker, "w").close()
+            time.sleep(60)
+
+
 for _id, _entry in (("ZeroReward-v0", ZeroReward), ("InstantSuccess-v0", InstantSuccess),
-                    ("TransientSuccess-v0", TransientSuccess), ("Uninspectable-v0", Uninspectable)):
+                    ("TransientSuccess-v0", TransientSuccess), ("Uninspectable-v0", Uninspectable),
+                    ("SlowStart-v0", SlowStart)):
     if _id not in gym.registry:
         gym.register(_id, entry_point=_entry, max_episode_steps=50)
 

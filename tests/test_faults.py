@@ -6,6 +6,7 @@ import builtins
 import csv
 import errno
 import fcntl
+import glob
 import json
 import os
 import random
@@ -307,13 +308,15 @@ def test_a_simulator_that_blows_up_stops_the_run_with_its_last_finite_checkpoint
     assert all(torch.isfinite(v).all() for v in state["agent"].values())
 
 
-@pytest.mark.parametrize("script", ["ppo.py", "bc_flow.py"])  # the PPO scripts' section, and the BC scripts'
-def test_a_signal_as_a_finished_run_exits_ends_it_without_a_traceback(tmp_path, script, hopper_demo):
+@pytest.mark.parametrize("script,finished", [("ppo.py", True), ("bc_flow.py", True), ("ppo.py", False)])
+def test_a_signal_as_a_run_exits_ends_it_without_a_traceback(tmp_path, script, finished, hopper_demo):
     """Once a run is done its handler is gone: SIGTERM as the interpreter exits (here in an atexit callback that
     waits) ends the process, where the handler's SystemExit was printed by atexit as a traceback (found by
-    benchmark/kill_sweep.py)."""
+    benchmark/kill_sweep.py); the PPO scripts' section, and the BC scripts'. The same as a run exits on an error
+    after its flags are checked (an --init-model that is no file): the startup handler is gone as Python exits."""
     args = [*TINY[:8], "--total-timesteps", "128"] if script == "ppo.py" else [
         "--demo-path", hopper_demo, "--num-gradient-steps", "10", "--eval-episodes", "1"]
+    args += [] if finished else ["--init-model", "nope.pt"]
     code = ("import atexit, runpy, sys, time; atexit.register(lambda: (open('exiting', 'w').close(), time.sleep(60))); "
             f"sys.argv = {[script, *args]!r}; runpy.run_path({os.path.join(ROOT, script)!r}, run_name='__main__')")
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path, stdout=subprocess.PIPE,
@@ -323,9 +326,13 @@ def test_a_signal_as_a_finished_run_exits_ends_it_without_a_traceback(tmp_path, 
         time.sleep(0.1)
     proc.send_signal(signal.SIGTERM)
     output = proc.communicate(timeout=30)[0]
-    (folder,) = run_dirs(tmp_path)
-    assert os.path.exists(os.path.join(folder, "final.json")) and "Traceback" not in output, output
-    assert proc.returncode == -signal.SIGTERM, output
+    assert "Traceback" not in output and proc.returncode == -signal.SIGTERM, output
+    if finished:
+        (folder,) = run_dirs(tmp_path)
+        assert os.path.exists(os.path.join(folder, "final.json"))
+    else:
+        assert last_line(output).startswith("error: --init-model 'nope.pt' is not a model")
+        assert not (tmp_path / "runs").exists()
 
 
 def test_a_kill_while_resume_rewrites_eval_csv_loses_no_row(tmp_path):
@@ -391,6 +398,39 @@ def test_an_output_that_cannot_show_unicode_gets_a_question_mark_and_one_its_rea
     assert not os.path.exists(os.path.join(run, "final.json"))
     resumed = run_script("ppo.py", "--resume", os.path.join(run, "checkpoint.pt"), cwd=tmp_path)
     assert resumed.returncode == 0 and os.path.exists(os.path.join(run, "final.json")), resumed.stderr
+
+
+def test_an_interrupt_while_a_run_starts_or_a_planner_collects_says_what_to_do_in_one_line(tmp_path,
+                                                                                          fake_env_demos):
+    """Ctrl-C before a run's first checkpoint (here while ppo.py makes its envs: the check-flags section's handler,
+    shared by every script), and during a planner's collection: one line each, not a KeyboardInterrupt traceback
+    (nor, cut short in env construction, a misleading "cannot make env … MuJoCo is not installed"); the planner's
+    finished episodes stay in their progress file, which the same command reuses."""
+    marker = tmp_path / "constructing"
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "ppo.py"), "--env-id", "fake_envs:SlowStart-v0",
+                             *TINY, "--env-kwargs", json.dumps({"marker": str(marker)})], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while not marker.exists():
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and err.strip().splitlines() == [
+        "interrupted while starting, before the run's first checkpoint: run the command again"], err
+
+    proc = subprocess.Popen([sys.executable, "-u", os.path.join(ROOT, "collect_experts.py"), "--env-id",
+                             "faopd_envs:Maze2d-v0", "--eval-episodes", "200", "--num-demo-episodes", "1"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while not proc.stdout.readline().startswith("expert evaluation: 10/200 episodes"):
+        assert proc.poll() is None, proc.stderr.read()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and "Traceback" not in err and last_line(err) == (
+        "interrupted; run the same command again (a planner's finished episodes are kept in runs/experts/ and "
+        "reused)"), err  # (after gymnasium-robotics' import-time warning)
+    (progress,) = glob.glob(str(tmp_path / "runs" / "experts" / "faopd_envs_Maze2d-v0__maze-planner__1__*_eval.npz"))
+    with np.load(progress, allow_pickle=True) as saved:
+        assert 10 <= len(saved["episodes"]) < 200
 
 
 def test_a_full_disk_keeps_the_last_checkpoint_leaves_no_partial_file_and_says_so_in_one_line(tmp_path, capsys):
