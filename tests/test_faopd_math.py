@@ -115,7 +115,15 @@ def test_teacher_loss_is_bce_of_d_plus_expert_flow_matching():
     torch.manual_seed(4)
     loss_agent, _ = fa.teacher_loss(teacher, xe, xa, args, state_dim=2, fit_conditional=False)
     assert torch.allclose(loss_agent - loss_fm, 0.5 * d1a.mean(), rtol=1e-4)
-    args.agent_loss_rate = 0.0
+    args.agent_loss_rate, args.train_num_samples = 0.0, 4  # Dist of the training loss over 4 draws of (t, x0)
+    torch.manual_seed(4)
+    loss_s4, _ = fa.teacher_loss(teacher, xe, xa, args, state_dim=2, fit_conditional=False)
+    torch.manual_seed(4)
+    d0, d1 = fa.estimate_dist(teacher, torch.cat([xe, xa]), 4, args.noise_scale, args.dist_reduction)
+    De, Da = (torch.sigmoid((d0[:64] - d1[:64]) / args.temperature),
+              torch.sigmoid((d0[64:] - d1[64:]) / args.temperature))
+    assert torch.allclose(loss_s4, -(torch.log(De).mean() + torch.log(1 - Da).mean()) + d1[:64].mean(), rtol=1e-4)
+    args.train_num_samples = 1
     # The conditional sampler's flow of a | s adds its own term on expert pairs: by hand, the action part on its
     # straight path with the state clean (t_s = 1), scored on the action coordinates only.
     torch.manual_seed(4)
@@ -322,6 +330,7 @@ def test_bfloat16_inference_matches_float32():
     d16 = fa.estimate_dist_chunked(teacher, x, args)
     assert d16[0].dtype == torch.float32
     assert torch.allclose(d32[0], d16[0], rtol=0.03) and torch.allclose(d32[1], d16[1], rtol=0.03)
+    assert not torch.equal(d32[0], d16[0])  # each computed in its own dtype (bfloat16's 8-bit mantissa rounds)
 
 
 
