@@ -304,6 +304,9 @@ def check_flags(args, rules):
                  "'{\"init_noise_ratio\": 1.5}'")
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
+    for key, value in env_kwargs.items():  # JSON's 1e400 and NaN: a reward or simulator of inf/NaN
+        if isinstance(value, float) and not np.isfinite(value):
+            sys.exit(f"error: --env-kwargs gives {key} = {value}; pass a finite number")
     sys.excepthook = exit_on_exhausted_resources  # from here on
     for signum in (signal.SIGTERM, signal.SIGINT):  # one line, not a KeyboardInterrupt traceback (until a run's own)
         signal.signal(signum, lambda *_: sys.exit("interrupted while starting, before the run's first checkpoint: "

@@ -313,8 +313,9 @@ def load_demonstrations(path, envs, args, resume_state=None):
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
-        sys.exit(f"error: demonstration file {path!r} {'is a folder' if os.path.isdir(path) else 'not found'}; make "
-                 f"it with `python collect_experts.py --env-id <env>` or pass --demo-path")
+        what = "is a folder" if os.path.isdir(path) else "is not a regular file" if os.path.exists(path) else "not found"
+        sys.exit(f"error: demonstration file {path!r} {what}; make it with `python collect_experts.py --env-id <env>` "
+                 "or pass --demo-path")
     if not zipfile.is_zipfile(path):  # else numpy reads it as a pickle and blames allow_pickle
         sys.exit(f"error: demonstration file {path!r} is not an .npz archive; pass one that collect_experts.py wrote")
     try:
@@ -479,15 +480,18 @@ def load_checkpoint(path, args):
     if not os.path.isfile(path):
         early = os.path.basename(path) == "checkpoint.pt" and os.path.isfile(  # killed before its first checkpoint
             os.path.join(os.path.dirname(path), "eval.csv"))
+        inside = os.path.join(path, "checkpoint.pt")
         sys.exit(f"error: --resume {path!r} is not a file; " + (
             "its run was stopped before its first checkpoint: start it afresh (delete that folder)" if early else
+            f"it is a run's folder: pass --resume {inside}" if os.path.isfile(inside) else
             "pass the checkpoint.pt of an interrupted run"))
     try:
         state = torch.load(path, weights_only=False, map_location="cpu")
         expected = state.pop("sha256")
     except Exception as e:  # not a torch file, or not one of our checkpoints
         sys.exit(f"error: --resume {path!r} is not a checkpoint of this code ({type(e).__name__}); pass the "
-                 "checkpoint.pt of an interrupted run")
+                 "checkpoint.pt of an interrupted run" + (" (a .cleanrl_model is a policy: its checkpoint.pt is "
+                                                          "beside it)" if path.endswith(".cleanrl_model") else ""))
     if state_digest(state).hexdigest() != expected:
         sys.exit(f"error: --resume {path!r} is corrupted (its checksum does not match); start the run afresh")
     script = os.path.basename(__file__)
@@ -803,6 +807,9 @@ def check_flags(args, rules):
                  "'{\"init_noise_ratio\": 1.5}'")
     if "render_mode" in env_kwargs:
         sys.exit("error: --env-kwargs sets render_mode, which the scripts choose themselves (--capture-video); drop it")
+    for key, value in env_kwargs.items():  # JSON's 1e400 and NaN: a reward or simulator of inf/NaN
+        if isinstance(value, float) and not np.isfinite(value):
+            sys.exit(f"error: --env-kwargs gives {key} = {value}; pass a finite number")
     sys.excepthook = exit_on_exhausted_resources  # from here on
     for signum in (signal.SIGTERM, signal.SIGINT):  # one line, not a KeyboardInterrupt traceback (until a run's own)
         signal.signal(signum, lambda *_: sys.exit("interrupted while starting, before the run's first checkpoint: "
@@ -943,8 +950,9 @@ if __name__ == "__main__":
     # <<< shared: device
     if args.reward == "fa-opd":
         # >>> shared: teacher-setup
-        demo_path = args.demo_path or os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos",
-                                                   f"{safe_env}.npz")  # beside this script
+        demo_path = args.demo_path  # an empty one names no file (refused), not the shipped demos
+        if demo_path is None:  # the shipped demonstrations, beside this script
+            demo_path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "demos", f"{safe_env}.npz")
         demo, demo_meta = load_demonstrations(demo_path, envs, args, resume_state)
         expert_obs = torch.as_tensor(demo["observations"], dtype=torch.float32)
         expert_actions = torch.as_tensor(demo["actions"], dtype=torch.float32)

@@ -71,6 +71,7 @@ OTHER_CASES = {
                     (["--variant", "wail", "--vail-z-dim", "3"], "error: --vail-z-dim has no effect unless --variant vail"),
                     (["--num-steps", "0"], "error: --num-steps is 0; it must be ≥ 1"),
                     (["--disc-epochs", "0"], "error: --disc-epochs is 0; it must be ≥ 1"),
+                    (["--demo-path", ""], "error: demonstration file '' not found"),  # was: the shipped demos
                     (["--gamma", "1"], "error: --gamma 1 makes the absorbing state's return r_abs/(1 − γ) infinite")],
     "drail_ppo.py": [(["--diffusion-steps", "0"], "error: --diffusion-steps is 0; it must be ≥ 1"),
                      (["--beta-start", "0.001"], "error: --beta-start has no effect unless --beta-schedule linear"),
@@ -84,6 +85,8 @@ OTHER_CASES = {
                    (["--eval-checkpoint", "m.cleanrl_model", "--resume", "c.pt"],  # was a flag-mismatch message
                     "error: --resume has no effect with --eval-checkpoint"),
                    (["--env-kwargs", "3"], "error: --env-kwargs '3' is not a JSON object"),
+                   (["--demo-path", "/dev/null"],  # was "not found"
+                    "error: demonstration file '/dev/null' is not a regular file"),
                    (["--learning-rate", "1e9"], "error: --learning-rate is 1000000000.0; it must be in (0, 1]")],
     "bc_diffusion.py": [(["--batch-size", "0"], "error: --batch-size is 0; it must be ≥ 1"),
                         (["--seed", "4294967296"], "error: --seed is 4294967296; it must be in [0, 2**31)"),
@@ -115,6 +118,8 @@ OTHER_CASES = {
                 "error: --exp-name is 300 characters; the run folder's name (env id, name, seed, time) must fit"),
                (["--num-envs", "1", "--num-steps", "4", "--num-minibatches", "4"],  # its advantages' std: NaN
                 "error: --num-minibatches 4 leaves one transition per minibatch"),
+               (["--env-kwargs", '{"ctrl_cost_weight": 1e400}'],  # JSON's inf: was "PPO loss is nan …, --resume"
+                "error: --env-kwargs gives ctrl_cost_weight = inf; pass a finite number"),
                (["--init-model", "/no/such.cleanrl_model"],
                 "error: --init-model '/no/such.cleanrl_model' is not a model ppo.py saved with this run's sizes "
                 "(FileNotFoundError)")],
@@ -240,6 +245,16 @@ def test_an_eval_checkpoint_that_is_not_a_model_of_this_script_and_env_is_refuse
     code, line = outcome("ppo.py", str(tmp_path / "checkpoint.pt"))  # was "KeyError: 'obs_dim'"
     assert code != 0 and "it is a run's checkpoint, for --resume, not a model" in line, line
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_resume_of_a_run_folder_or_of_a_model_says_which_file_to_pass(tmp_path):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "checkpoint.pt").write_bytes(b"")
+    (tmp_path / "run" / "ppo.cleanrl_model").write_bytes(b"")
+    assert refusal(tmp_path, "ppo.py", "--resume", "run") == (
+        "error: --resume 'run' is not a file; it is a run's folder: pass --resume run/checkpoint.pt")
+    assert refusal(tmp_path, "ppo.py", "--resume", "run/ppo.cleanrl_model").endswith(
+        "pass the checkpoint.pt of an interrupted run (a .cleanrl_model is a policy: its checkpoint.pt is beside it)")
 
 
 @pytest.mark.skipif(importlib.util.find_spec("wandb") is not None, reason="wandb is installed here")
