@@ -4,9 +4,9 @@
 
 For each of benchmark/identity.py's commands (every script at its fast settings, and the FA-OPD and AIRL variants),
 a short run on Hopper-v5 (16 iterations, an evaluation every 4; BC: 3,000 gradient steps, one every 500, a
-checkpoint every 1,000) runs once uninterrupted, then again, killed up to K times (SIGKILL, or SIGTERM
-every other kill), each at a moment drawn uniformly from 5 to 95 % of the uninterrupted run's duration (fewer if it
-finishes first), and each time resumed with `--resume <checkpoint>` alone (or started afresh where no checkpoint was
+checkpoint every 1,000) runs once uninterrupted, then again, killed up to K times (SIGKILL, SIGTERM and SIGINT,
+Ctrl-C's, in turn), each at a moment drawn uniformly from 5 to 95 % of the uninterrupted run's duration (fewer if
+it finishes first), and each time resumed with `--resume <checkpoint>` alone (or started afresh where no checkpoint was
 written yet, as benchmark/run.py does). Then: the run finished in its own folder (final.json, a finished
 checkpoint); eval.csv holds the uninterrupted run's evaluation steps, once each, in order; the best model's score is
 at least the best row's (a row dropped on resume may have been better); no process printed a traceback; no
@@ -87,7 +87,7 @@ def sweep(name, kills, rng):
                 outputs.append(proc.communicate(timeout=moment)[0])
                 break  # it finished first
             except subprocess.TimeoutExpired:
-                proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGTERM)
+                proc.send_signal((signal.SIGKILL, signal.SIGTERM, signal.SIGINT)[k % 3])  # SIGINT: Ctrl-C
                 outputs.append(proc.communicate()[0])
             folder = run_dir(cwd)
             checkpoint = folder and os.path.join(folder, "checkpoint.pt")
