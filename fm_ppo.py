@@ -937,8 +937,8 @@ def check_flags(args, rules):
             sys.exit(f"error: --env-kwargs gives {key} = {value}; pass a finite number")
     sys.excepthook = exit_on_exhausted_resources  # from here on
     for signum in (signal.SIGTERM, signal.SIGINT):  # one line, not a KeyboardInterrupt traceback (until a run's own)
-        signal.signal(signum, lambda *_: sys.exit("interrupted while starting, before the run's first checkpoint: "
-                                                  "run the command again"))
+        signal.signal(signum, lambda *_: sys.exit("interrupted while starting (a checkpoint it resumes is "
+                                                  "untouched): run the command again"))
         atexit.register(signal.signal, signum, signal.SIG_DFL)  # as Python exits: a signal just ends it (no hook)
     if hasattr(sys.stdout, "reconfigure"):  # an output encoding without "≈" or "σ" (e.g. latin-1) shows "?"
         sys.stdout.reconfigure(errors="replace")

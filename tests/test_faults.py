@@ -416,7 +416,7 @@ def test_an_interrupt_while_a_run_starts_or_a_planner_collects_says_what_to_do_i
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 1 and err.strip().splitlines() == [
-        "interrupted while starting, before the run's first checkpoint: run the command again"], err
+        "interrupted while starting (a checkpoint it resumes is untouched): run the command again"], err
 
     proc = subprocess.Popen([sys.executable, "-u", os.path.join(ROOT, "collect_experts.py"), "--env-id",
                              "faopd_envs:Maze2d-v0", "--eval-episodes", "200", "--num-demo-episodes", "1"],
