@@ -6,6 +6,7 @@ import json
 import os
 import runpy
 import shlex
+import signal
 import sys
 from types import SimpleNamespace
 
@@ -375,6 +376,12 @@ def test_the_mppi_flags_build_the_planner(monkeypatch):
     monkeypatch.setattr("sys.argv", ["collect_experts.py", "--env-id", "faopd_envs:AntGoal-v0", "--mppi-samples", "7",
                                      "--mppi-horizon", "5", "--mppi-sigma", "0.2", "--mppi-temperature", "0.3",
                                      "--mppi-knots", "3", "--seed", "9"])
-    with pytest.raises(Built):
-        runpy.run_path(os.path.join(ROOT, "collect_experts.py"), run_name="__main__")
+    monkeypatch.setattr(sys, "excepthook", sys.excepthook)  # the script sets its own hook and handlers: undone after
+    handlers = {signum: signal.getsignal(signum) for signum in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        with pytest.raises(Built):
+            runpy.run_path(os.path.join(ROOT, "collect_experts.py"), run_name="__main__")
+    finally:
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
     assert built == [(7, 5, 0.2, 0.3, 3, 9)]
