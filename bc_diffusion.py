@@ -197,7 +197,8 @@ def load_demonstrations(path, envs, args, resume_state=None):
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     act_dim = int(np.prod(envs.single_action_space.shape))
     if not os.path.isfile(path):
-        what = "is a folder" if os.path.isdir(path) else "is not a regular file" if os.path.exists(path) else "not found"
+        what = ("is a folder" if os.path.isdir(path) else "is not a regular file" if os.path.exists(path)
+                else "not found")
         sys.exit(f"error: demonstration file {path!r} {what}; make it with `python collect_experts.py --env-id <env>` "
                  "or pass --demo-path")
     if not zipfile.is_zipfile(path):  # else numpy reads it as a pickle and blames allow_pickle
@@ -824,7 +825,8 @@ if __name__ == "__main__":
     envs.close()
     writer.close()
     # Done: from here a signal just ends the process (the handler's SystemExit, landing in an atexit callback as
-    # the interpreter exits, is printed as a traceback)
+    # the interpreter exits, is printed as a traceback; check-flags' reset at exit comes after the callbacks
+    # registered since)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     # <<< shared: bc-train

@@ -994,7 +994,8 @@ if __name__ == "__main__":
     envs.close()
     writer.close()
     # Done: from here a signal just ends the process (the handler's SystemExit, landing in an atexit callback as
-    # the interpreter exits, is printed as a traceback)
+    # the interpreter exits, is printed as a traceback; check-flags' reset at exit comes after the callbacks
+    # registered since)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     # <<< shared: iteration-end
